@@ -1,0 +1,236 @@
+"""Camera geometry: the one module that turns pixels into metres and back.
+
+A :class:`Camera` is pinhole intrinsics with OpenCV distortion (:class:`CameraIntrinsics`) plus the
+extrinsic ``T_robot_camera`` (camera optical frame → robot frame, see :mod:`rowsight.core.transforms`).
+The ground is the plane ``z = 0`` of the robot frame. Pixel coordinates are ``(u, v)`` with the origin
+at the top-left corner of the top-left pixel's centre convention used by OpenCV.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rowsight.core.errors import CalibrationError
+from rowsight.core.transforms import Transform3D
+
+# Optical frame of a camera looking straight down with the image top towards the robot's front:
+# camera x (right in the image) = robot -y, camera y (down in the image) = robot -x, camera z = robot -z.
+R_ROBOT_CAMERA_NADIR = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+@dataclass(frozen=True, eq=False)
+class CameraIntrinsics:
+    """Pinhole intrinsics with OpenCV's distortion model.
+
+    Args:
+        width_px: Image width in pixels (> 0).
+        height_px: Image height in pixels (> 0).
+        fx_px: Focal length along u in pixels (> 0).
+        fy_px: Focal length along v in pixels (> 0).
+        cx_px: Principal point u in pixels.
+        cy_px: Principal point v in pixels.
+        dist: Distortion coefficients ``(k1, k2, p1, p2[, k3[, k4, k5, k6]])``; empty or zeros for none.
+    """
+
+    width_px: int
+    height_px: int
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+    dist: tuple[float, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        for name in ("width_px", "height_px"):
+            value = getattr(self, name)
+            if int(value) != value or int(value) <= 0:
+                raise CalibrationError(None, f"a positive integer {name}", repr(value))
+            object.__setattr__(self, name, int(value))
+        for name in ("fx_px", "fy_px", "cx_px", "cy_px"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise CalibrationError(None, f"a finite {name}", repr(value))
+            object.__setattr__(self, name, value)
+        if self.fx_px <= 0 or self.fy_px <= 0:
+            raise CalibrationError(None, "positive focal lengths", f"fx={self.fx_px}, fy={self.fy_px}")
+        dist = tuple(float(d) for d in np.asarray(self.dist, dtype=np.float64).reshape(-1))
+        if len(dist) not in (0, 4, 5, 8, 12, 14):
+            raise CalibrationError(None, "0, 4, 5, 8, 12 or 14 distortion coefficients", str(len(dist)))
+        if not all(math.isfinite(d) for d in dist):
+            raise CalibrationError(None, "finite distortion coefficients", str(dist))
+        object.__setattr__(self, "dist", dist)
+
+    @property
+    def K(self) -> NDArray[np.float64]:
+        """The 3×3 camera matrix."""
+        return np.array([[self.fx_px, 0.0, self.cx_px], [0.0, self.fy_px, self.cy_px], [0.0, 0.0, 1.0]])
+
+    @property
+    def dist_array(self) -> NDArray[np.float64]:
+        return np.asarray(self.dist if self.dist else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
+
+    @property
+    def has_distortion(self) -> bool:
+        return any(d != 0.0 for d in self.dist)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width_px, height_px)``."""
+        return (self.width_px, self.height_px)
+
+    def scaled(self, factor: float) -> CameraIntrinsics:
+        """Intrinsics of the same camera with images resized by *factor* (distortion unchanged)."""
+        return CameraIntrinsics(
+            round(self.width_px * factor),
+            round(self.height_px * factor),
+            self.fx_px * factor,
+            self.fy_px * factor,
+            (self.cx_px + 0.5) * factor - 0.5,
+            (self.cy_px + 0.5) * factor - 0.5,
+            self.dist,
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, CameraIntrinsics):
+            return NotImplemented
+        return (
+            self.size == other.size
+            and np.allclose(self.K, other.K)
+            and np.allclose(self.dist_array, other.dist_array)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """A calibrated camera mounted on the robot, looking at the ground plane.
+
+    Args:
+        intrinsics: Pinhole intrinsics and distortion.
+        T_robot_camera: Pose of the camera optical frame in the robot frame.
+    """
+
+    intrinsics: CameraIntrinsics
+    T_robot_camera: Transform3D
+
+    @staticmethod
+    def nadir(
+        height_m: float = 1.5,
+        width_px: int = 810,
+        height_px: int = 1080,
+        fx_px: float = 1280.0,
+        fy_px: float | None = None,
+        forward_offset_m: float = 0.0,
+        lateral_offset_m: float = 0.0,
+        yaw_rad: float = 0.0,
+    ) -> Camera:
+        """A distortion-free camera looking straight down, image top towards the robot's front.
+
+        Args:
+            height_m: Height of the optical centre above the ground (> 0). Raising it widens the footprint
+                and lowers the resolution on the ground.
+            width_px: Image width.
+            height_px: Image height.
+            fx_px: Focal length in pixels; with 1.5 m height, 1280 px gives ≈ 1.17 mm per pixel.
+            fy_px: Focal length along v (defaults to *fx_px*).
+            forward_offset_m: Camera position ahead of the robot origin (robot x).
+            lateral_offset_m: Camera position left of the robot origin (robot y).
+            yaw_rad: Rotation of the camera about the vertical axis.
+        """
+        if height_m <= 0:
+            raise CalibrationError(None, "a positive camera height", f"{height_m} m")
+        intr = CameraIntrinsics(
+            width_px, height_px, fx_px, fy_px if fy_px is not None else fx_px,
+            (width_px - 1) / 2.0, (height_px - 1) / 2.0,
+        )
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        T = Transform3D(Rz @ R_ROBOT_CAMERA_NADIR, np.array([forward_offset_m, lateral_offset_m, height_m]))
+        return Camera(intr, T)
+
+    # ----------------------------------------------------------------- projections
+    @property
+    def T_camera_robot(self) -> Transform3D:
+        return self.T_robot_camera.inverse()
+
+    def project(self, points_robot_m: ArrayLike) -> NDArray[np.float64]:
+        """Project robot-frame points ``(N, 3)`` to pixels ``(N, 2)``; points behind the camera → NaN."""
+        pts = np.asarray(points_robot_m, dtype=np.float64).reshape(-1, 3)
+        if len(pts) == 0:
+            return np.zeros((0, 2))
+        T = self.T_camera_robot
+        pc = T.apply(pts)
+        behind = pc[:, 2] <= 1e-9
+        if self.intrinsics.has_distortion:
+            rvec, _ = cv2.Rodrigues(T.R)
+            uv, _ = cv2.projectPoints(pts, rvec, T.t_m, self.intrinsics.K, self.intrinsics.dist_array)
+            uv = uv.reshape(-1, 2)
+        else:
+            z = np.where(behind, 1.0, pc[:, 2])
+            k = self.intrinsics
+            uv = np.stack([k.fx_px * pc[:, 0] / z + k.cx_px, k.fy_px * pc[:, 1] / z + k.cy_px], axis=1)
+        uv[behind] = np.nan
+        return uv
+
+    def ground_to_pixel(self, xy_robot_m: ArrayLike) -> NDArray[np.float64]:
+        """Ground points ``(N, 2)`` in robot metres → pixels ``(N, 2)``."""
+        xy = np.asarray(xy_robot_m, dtype=np.float64).reshape(-1, 2)
+        return self.project(np.column_stack([xy, np.zeros(len(xy))]))
+
+    def undistort_pixels(self, uv_px: ArrayLike) -> NDArray[np.float64]:
+        """Distorted pixels ``(N, 2)`` → normalised image coordinates ``(N, 2)`` (x/z, y/z)."""
+        uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+        k = self.intrinsics
+        if len(uv) == 0:
+            return np.zeros((0, 2))
+        if k.has_distortion:
+            return cv2.undistortPoints(uv.reshape(-1, 1, 2), k.K, k.dist_array).reshape(-1, 2)
+        return np.column_stack([(uv[:, 0] - k.cx_px) / k.fx_px, (uv[:, 1] - k.cy_px) / k.fy_px])
+
+    def pixel_to_ground(self, uv_px: ArrayLike) -> NDArray[np.float64]:
+        """Pixels ``(N, 2)`` → ground points ``(N, 2)`` in robot metres; rays missing the ground → NaN."""
+        xn = self.undistort_pixels(uv_px)
+        rays_c = np.column_stack([xn, np.ones(len(xn))])
+        R, t = self.T_robot_camera.R, self.T_robot_camera.t_m
+        rays_r = rays_c @ R.T
+        dz = rays_r[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = -t[2] / dz
+        valid = (np.abs(dz) > 1e-12) & (lam > 0)
+        out = t[:2] + lam[:, None] * rays_r[:, :2]
+        out[~valid] = np.nan
+        return out
+
+    def ground_homography(self) -> NDArray[np.float64]:
+        """3×3 homography mapping ground ``(x_robot_m, y_robot_m, 1)`` to undistorted pixels."""
+        T = self.T_camera_robot
+        H = self.intrinsics.K @ np.column_stack([T.R[:, 0], T.R[:, 1], T.t_m])
+        return H / H[2, 2]
+
+    def footprint_robot_m(self, points_per_edge: int = 8) -> NDArray[np.float64]:
+        """The image border projected on the ground: a polygon ``(4·points_per_edge, 2)`` in robot metres."""
+        w, h = self.intrinsics.width_px - 1.0, self.intrinsics.height_px - 1.0
+        s = np.linspace(0.0, 1.0, points_per_edge, endpoint=False)
+        edges = [
+            np.column_stack([s * w, np.zeros_like(s)]),
+            np.column_stack([np.full_like(s, w), s * h]),
+            np.column_stack([w - s * w, np.full_like(s, h)]),
+            np.column_stack([np.zeros_like(s), h - s * h]),
+        ]
+        return self.pixel_to_ground(np.vstack(edges))
+
+    def metres_per_pixel(self) -> float:
+        """Ground sampling distance at the principal point (metres per pixel, mean of u and v)."""
+        k = self.intrinsics
+        c = np.array([[k.cx_px, k.cy_px], [k.cx_px + 1.0, k.cy_px], [k.cx_px, k.cy_px + 1.0]])
+        g = self.pixel_to_ground(c)
+        return float((np.linalg.norm(g[1] - g[0]) + np.linalg.norm(g[2] - g[0])) / 2.0)
+
+    def with_intrinsics(self, intrinsics: CameraIntrinsics) -> Camera:
+        return replace(self, intrinsics=intrinsics)

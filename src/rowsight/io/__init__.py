@@ -1,0 +1,1 @@
+"""File formats and frame sources: MOTChallenge, calibration YAML, video and image folders."""

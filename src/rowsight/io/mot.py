@@ -1,0 +1,259 @@
+"""MOTChallenge files: ``seqinfo.ini``, ``gt/gt.txt``, ``det/det.txt`` and tracker output.
+
+Rows are ``frame,id,left,top,width,height,score,class,visibility[,z]`` with 1-based frames. Detection
+files use ``id = -1``; tracker files use ``-1`` for the last three columns.
+"""
+
+from __future__ import annotations
+
+import configparser
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rowsight.core.boxes import xywh_to_xyxy, xyxy_to_xywh
+from rowsight.core.errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SeqInfo:
+    """The ``[Sequence]`` section of a MOTChallenge ``seqinfo.ini``."""
+
+    name: str
+    seq_length: int
+    width_px: int
+    height_px: int
+    frame_rate_hz: float = 30.0
+    im_dir: str = "img1"
+    im_ext: str = ".jpg"
+
+
+def read_seqinfo(path: str | Path) -> SeqInfo:
+    """Read ``seqinfo.ini`` (a file or a sequence folder containing one).
+
+    Raises:
+        InputError: The file is missing, not INI, or lacks ``seqLength``, ``imWidth`` or ``imHeight``.
+    """
+    p = Path(path)
+    if p.is_dir():
+        p = p / "seqinfo.ini"
+    if not p.is_file():
+        raise InputError(p, "a MOTChallenge seqinfo.ini file", "no such file")
+    parser = configparser.ConfigParser(interpolation=None)
+    parser.optionxform = str  # type: ignore[assignment,method-assign]
+    try:
+        parser.read_string(p.read_text(errors="replace"))
+    except configparser.Error as exc:
+        raise InputError(p, "an INI file with a [Sequence] section", type(exc).__name__) from None
+    if not parser.has_section("Sequence"):
+        raise InputError(p, "a [Sequence] section", f"sections {parser.sections()}")
+    sec = parser["Sequence"]
+    lower = {k.lower(): v for k, v in sec.items()}
+
+    def get(key: str, conv: type, default: object = None) -> object:
+        raw = lower.get(key.lower())
+        if raw is None:
+            if default is None:
+                raise InputError(p, f"key {key!r} in [Sequence]", "none")
+            return default
+        try:
+            value = conv(raw.strip())
+        except ValueError:
+            raise InputError(p, f"key {key!r} as {conv.__name__}", repr(raw)) from None
+        if conv in (int, float) and (not math.isfinite(float(value)) or float(value) <= 0):  # type: ignore[arg-type]
+            raise InputError(p, f"key {key!r} > 0", repr(raw))
+        return value
+
+    return SeqInfo(
+        name=str(get("name", str, p.parent.name)),
+        seq_length=int(get("seqLength", int)),  # type: ignore[call-overload]
+        width_px=int(get("imWidth", int)),  # type: ignore[call-overload]
+        height_px=int(get("imHeight", int)),  # type: ignore[call-overload]
+        frame_rate_hz=float(get("frameRate", float, 30.0)),  # type: ignore[arg-type]
+        im_dir=str(get("imDir", str, "img1")),
+        im_ext=str(get("imExt", str, ".jpg")),
+    )
+
+
+def write_seqinfo(path: str | Path, info: SeqInfo) -> None:
+    p = Path(path)
+    if p.is_dir():
+        p = p / "seqinfo.ini"
+    p.write_text(
+        "[Sequence]\n"
+        f"name={info.name}\nimDir={info.im_dir}\nframeRate={info.frame_rate_hz:g}\n"
+        f"seqLength={info.seq_length}\nimWidth={info.width_px}\nimHeight={info.height_px}\n"
+        f"imExt={info.im_ext}\n"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class MotRecords:
+    """Rows of a MOTChallenge file as struct-of-arrays (read-only).
+
+    Attributes:
+        frame: ``(N,)`` int64 1-based frame numbers.
+        ids: ``(N,)`` int64 object ids (-1 in detection files).
+        xyxy: ``(N, 4)`` float64 boxes in pixels.
+        scores: ``(N,)`` float64 (confidence; 1 in ground truth).
+        classes: ``(N,)`` int64 (column 8; -1 if absent).
+        visibility: ``(N,)`` float64 (column 9; -1 if absent).
+    """
+
+    frame: NDArray[np.int64]
+    ids: NDArray[np.int64]
+    xyxy: NDArray[np.float64]
+    scores: NDArray[np.float64]
+    classes: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    visibility: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        n = len(self.frame)
+        cols = {
+            "frame": np.asarray(self.frame, dtype=np.int64).reshape(-1),
+            "ids": np.asarray(self.ids, dtype=np.int64).reshape(-1),
+            "xyxy": np.asarray(self.xyxy, dtype=np.float64).reshape(-1, 4),
+            "scores": np.asarray(self.scores, dtype=np.float64).reshape(-1),
+            "classes": np.asarray(self.classes, dtype=np.int64).reshape(-1) if len(self.classes) else np.full(n, -1),
+            "visibility": np.asarray(self.visibility, dtype=np.float64).reshape(-1)
+            if len(self.visibility)
+            else np.full(n, -1.0),
+        }
+        for k, v in cols.items():
+            if len(v) != n:
+                raise InputError(None, f"MotRecords.{k} of length {n}", str(len(v)))
+            v.setflags(write=False)
+            object.__setattr__(self, k, v)
+
+    @staticmethod
+    def empty() -> MotRecords:
+        return MotRecords(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros(0))
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    def select(self, mask: NDArray[np.bool_] | NDArray[np.integer]) -> MotRecords:
+        return MotRecords(
+            self.frame[mask], self.ids[mask], self.xyxy[mask], self.scores[mask],
+            self.classes[mask], self.visibility[mask],
+        )
+
+    def frames(self) -> NDArray[np.int64]:
+        """Sorted unique frame numbers present."""
+        return np.unique(self.frame)
+
+    def by_frame(self) -> dict[int, NDArray[np.int64]]:
+        """Row indices for each frame number (rows in file order)."""
+        if len(self) == 0:
+            return {}
+        order = np.argsort(self.frame, kind="stable")
+        f = self.frame[order]
+        cuts = np.flatnonzero(np.diff(f)) + 1
+        return {int(g[0]): order[s:e] for g, s, e in zip(
+            np.split(f, cuts), np.r_[0, cuts], np.r_[cuts, len(f)], strict=True)}
+
+    def max_frame(self) -> int:
+        return int(self.frame.max()) if len(self) else 0
+
+
+def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
+    """Read a MOTChallenge text file (gt, det or tracker output).
+
+    Args:
+        path: The file.
+        drop_duplicates: Keep only the first row of a repeated ``(frame, id)`` pair (ids ≥ 0), with a
+            warning. Real ground truth has such slips (LettuceMOT B&F1 lists plant 14 twice at frame 41).
+
+    Raises:
+        InputError: Unreadable file, a row with fewer than 6 numeric columns, or non-numeric values
+            (the message names the file and line).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(errors="replace")
+    except OSError as exc:
+        raise InputError(p, "a readable MOTChallenge text file", exc.strerror or str(exc)) from None
+    rows: list[list[float]] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        parts = [x for x in s.replace(";", ",").replace(" ", ",").split(",") if x != ""] if "," not in s else [
+            x.strip() for x in s.split(",")
+        ]
+        if len(parts) < 6:
+            raise InputError(f"{p}:{lineno}", "at least 6 comma-separated values (frame,id,left,top,width,height)",
+                             f"{len(parts)}")
+        try:
+            vals = [float(x) if x != "" else -1.0 for x in parts[:10]]
+        except ValueError:
+            raise InputError(f"{p}:{lineno}", "numbers", repr(s[:60])) from None
+        if not all(math.isfinite(v) for v in vals[:6]):
+            raise InputError(f"{p}:{lineno}", "finite numbers", repr(s[:60]))
+        if vals[4] < 0 or vals[5] < 0:
+            raise InputError(f"{p}:{lineno}", "non-negative width and height", f"{vals[4]}, {vals[5]}")
+        vals += [-1.0] * (9 - len(vals))
+        rows.append(vals[:9])
+    if not rows:
+        return MotRecords.empty()
+    a = np.asarray(rows, dtype=np.float64)
+    if np.any(a[:, 0] < 1) or np.any(a[:, 0] != np.round(a[:, 0])):
+        bad = int(np.flatnonzero((a[:, 0] < 1) | (a[:, 0] != np.round(a[:, 0])))[0])
+        raise InputError(p, "1-based integer frame numbers", repr(a[bad, 0]))
+    rec = MotRecords(
+        frame=a[:, 0].astype(np.int64),
+        ids=a[:, 1].astype(np.int64),
+        xyxy=xywh_to_xyxy(a[:, 2:6]),
+        scores=a[:, 6],
+        classes=a[:, 7].astype(np.int64),
+        visibility=a[:, 8],
+    )
+    if drop_duplicates and len(rec):
+        keyed = rec.ids >= 0
+        pairs = rec.frame * (int(rec.ids.max()) + 2) + np.where(keyed, rec.ids, -1)
+        _, first = np.unique(pairs, return_index=True)
+        keep = np.zeros(len(rec), dtype=bool)
+        keep[first] = True
+        keep |= ~keyed
+        dups = int((~keep).sum())
+        if dups:
+            i = int(np.flatnonzero(~keep)[0])
+            log.warning(
+                "%s: %d repeated (frame, id) row(s), first: frame %d id %d; kept the first of each",
+                p, dups, rec.frame[i], rec.ids[i],
+            )
+            rec = rec.select(np.flatnonzero(keep))
+    return rec
+
+
+def format_mot_rows(rec: MotRecords, kind: str = "tracks") -> str:
+    """Text of a MOTChallenge file. *kind*: ``"tracks"``, ``"det"`` or ``"gt"``."""
+    if len(rec) == 0:
+        return ""
+    xywh = xyxy_to_xywh(rec.xyxy)
+    order = np.lexsort((rec.ids, rec.frame))
+    lines = []
+    for i in order:
+        l, t, w, h = xywh[i]
+        if kind == "gt":
+            tail = f"1,{rec.classes[i] if rec.classes[i] >= 0 else 1},{rec.visibility[i]:.3g}"
+            lines.append(f"{rec.frame[i]},{rec.ids[i]},{l:.2f},{t:.2f},{w:.2f},{h:.2f},{tail}")
+        else:
+            ident = -1 if kind == "det" else rec.ids[i]
+            lines.append(f"{rec.frame[i]},{ident},{l:.2f},{t:.2f},{w:.2f},{h:.2f},{rec.scores[i]:.4f},-1,-1,-1")
+    return "\n".join(lines) + "\n"
+
+
+def write_mot(path: str | Path, rec: MotRecords, kind: str = "tracks") -> None:
+    """Write a MOTChallenge file atomically (temporary file, then rename)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(format_mot_rows(rec, kind))
+    tmp.replace(p)

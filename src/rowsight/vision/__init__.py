@@ -1,0 +1,1 @@
+"""rowsight.vision."""
