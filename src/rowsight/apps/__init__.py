@@ -1,1 +1,1 @@
-"""rowsight.apps."""
+"""Application pipelines: each owns a loop over frames and hands results to sinks."""

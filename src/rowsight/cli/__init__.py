@@ -1,1 +1,1 @@
-"""rowsight.cli."""
+"""The ``rowsight`` command line: parse, call an app, print. No algorithm here."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -98,11 +99,10 @@ class CameraIntrinsics:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, CameraIntrinsics):
             return NotImplemented
-        return (
-            self.size == other.size
-            and np.allclose(self.K, other.K)
-            and np.allclose(self.dist_array, other.dist_array)
-        )
+        a, b = self.dist_array, other.dist_array
+        n = max(len(a), len(b))
+        a, b = np.pad(a, (0, n - len(a))), np.pad(b, (0, n - len(b)))
+        return self.size == other.size and np.allclose(self.K, other.K) and np.allclose(a, b)
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -155,9 +155,13 @@ class Camera:
         return Camera(intr, T)
 
     # ----------------------------------------------------------------- projections
-    @property
+    @cached_property
     def T_camera_robot(self) -> Transform3D:
         return self.T_robot_camera.inverse()
+
+    @cached_property
+    def _K(self) -> NDArray[np.float64]:
+        return self.intrinsics.K
 
     def project(self, points_robot_m: ArrayLike) -> NDArray[np.float64]:
         """Project robot-frame points ``(N, 3)`` to pixels ``(N, 2)``; points behind the camera → NaN."""
@@ -169,7 +173,7 @@ class Camera:
         behind = pc[:, 2] <= 1e-9
         if self.intrinsics.has_distortion:
             rvec, _ = cv2.Rodrigues(T.R)
-            uv, _ = cv2.projectPoints(pts, rvec, T.t_m, self.intrinsics.K, self.intrinsics.dist_array)
+            uv, _ = cv2.projectPoints(pts, rvec, T.t_m, self._K, self.intrinsics.dist_array)
             uv = uv.reshape(-1, 2)
         else:
             z = np.where(behind, 1.0, pc[:, 2])
@@ -178,10 +182,23 @@ class Camera:
         uv[behind] = np.nan
         return uv
 
+    @cached_property
+    def _H_raw(self) -> NDArray[np.float64]:
+        T = self.T_camera_robot
+        return self._K @ np.column_stack([T.R[:, 0], T.R[:, 1], T.t_m])
+
     def ground_to_pixel(self, xy_robot_m: ArrayLike) -> NDArray[np.float64]:
-        """Ground points ``(N, 2)`` in robot metres → pixels ``(N, 2)``."""
+        """Ground points ``(N, 2)`` in robot metres → pixels ``(N, 2)``; points behind the camera → NaN."""
         xy = np.asarray(xy_robot_m, dtype=np.float64).reshape(-1, 2)
-        return self.project(np.column_stack([xy, np.zeros(len(xy))]))
+        if self.intrinsics.has_distortion:
+            return self.project(np.column_stack([xy, np.zeros(len(xy))]))
+        H = self._H_raw  # the ground plane's homography; its third row gives the depth in the camera
+        p = xy @ H[:, :2].T + H[:, 2]
+        w = p[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = p[:, :2] / w[:, None]
+        uv[w <= 1e-9] = np.nan
+        return uv
 
     def undistort_pixels(self, uv_px: ArrayLike) -> NDArray[np.float64]:
         """Distorted pixels ``(N, 2)`` → normalised image coordinates ``(N, 2)`` (x/z, y/z)."""
@@ -190,7 +207,7 @@ class Camera:
         if len(uv) == 0:
             return np.zeros((0, 2))
         if k.has_distortion:
-            return cv2.undistortPoints(uv.reshape(-1, 1, 2), k.K, k.dist_array).reshape(-1, 2)
+            return cv2.undistortPoints(uv.reshape(-1, 1, 2), self._K, k.dist_array).reshape(-1, 2)
         return np.column_stack([(uv[:, 0] - k.cx_px) / k.fx_px, (uv[:, 1] - k.cy_px) / k.fy_px])
 
     def pixel_to_ground(self, uv_px: ArrayLike) -> NDArray[np.float64]:
@@ -209,8 +226,7 @@ class Camera:
 
     def ground_homography(self) -> NDArray[np.float64]:
         """3×3 homography mapping ground ``(x_robot_m, y_robot_m, 1)`` to undistorted pixels."""
-        T = self.T_camera_robot
-        H = self.intrinsics.K @ np.column_stack([T.R[:, 0], T.R[:, 1], T.t_m])
+        H = self._H_raw
         return H / H[2, 2]
 
     def footprint_robot_m(self, points_per_edge: int = 8) -> NDArray[np.float64]:
@@ -225,12 +241,16 @@ class Camera:
         ]
         return self.pixel_to_ground(np.vstack(edges))
 
-    def metres_per_pixel(self) -> float:
-        """Ground sampling distance at the principal point (metres per pixel, mean of u and v)."""
+    @cached_property
+    def _mpp(self) -> float:
         k = self.intrinsics
         c = np.array([[k.cx_px, k.cy_px], [k.cx_px + 1.0, k.cy_px], [k.cx_px, k.cy_px + 1.0]])
         g = self.pixel_to_ground(c)
         return float((np.linalg.norm(g[1] - g[0]) + np.linalg.norm(g[2] - g[0])) / 2.0)
+
+    def metres_per_pixel(self) -> float:
+        """Ground sampling distance at the principal point (metres per pixel, mean of u and v)."""
+        return self._mpp
 
     def with_intrinsics(self, intrinsics: CameraIntrinsics) -> Camera:
         return replace(self, intrinsics=intrinsics)

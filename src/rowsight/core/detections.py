@@ -75,7 +75,10 @@ class Detections:
             if len(centroids) != n:
                 raise InputError(None, f"centroids of shape ({n}, 2)", f"shape {centroids.shape}")
         if self.areas is None:
-            areas = masks.reshape(n, -1).sum(axis=1).astype(np.float64) if masks is not None else box_areas(xyxy)
+            if masks is not None:  # explicit row length: reshape(0, -1) fails on an empty stack
+                areas = masks.reshape(n, masks.shape[1] * masks.shape[2]).sum(axis=1).astype(np.float64)
+            else:
+                areas = box_areas(xyxy)
         else:
             areas = vec("areas", self.areas, np.zeros(n), np.float64)
         data: dict[str, NDArray[Any]] = {}

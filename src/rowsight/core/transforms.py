@@ -109,7 +109,8 @@ class Transform3D:
         if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
             raise InputError(None, "finite transform values", "NaN or inf")
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-            raise InputError(None, "a proper rotation matrix (R R^T = I, det R = +1)", np.array2string(R))
+            raise InputError(None, "a proper rotation matrix (R R^T = I, det R = +1)",
+                             f"det {np.linalg.det(R):.4g}, max |R R^T - I| {np.abs(R @ R.T - np.eye(3)).max():.3g}")
         R.setflags(write=False)
         t.setflags(write=False)
         object.__setattr__(self, "R", R)

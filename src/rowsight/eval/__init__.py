@@ -1,1 +1,1 @@
-"""rowsight.eval."""
+"""Metrics: detection, segmentation, MOT and spray-once, treatment KPIs."""

@@ -43,7 +43,7 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     text = re.sub(r"^%YAML[: ]1\.\d\s*\n", "", text)
     text = text.replace("!!opencv-matrix", "!!opencv-matrix ")
     try:
-        data = yaml.load(text, Loader=_OpenCVLoader)  # noqa: S506 - SafeLoader subclass
+        data = yaml.load(text, Loader=_OpenCVLoader)  # a SafeLoader subclass: no arbitrary objects
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" (line {mark.line + 1})" if mark is not None else ""
@@ -64,6 +64,8 @@ def _matrix(path: Path, data: dict[str, Any], key: str, shape: tuple[int, int] |
         rows, cols = node.get("rows"), node.get("cols")
     else:
         raw, rows, cols = node, None, None
+    if raw is None:
+        raise CalibrationError(path, f"key {key!r}: a matrix", "no value")
     try:
         arr = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError):
@@ -72,7 +74,9 @@ def _matrix(path: Path, data: dict[str, Any], key: str, shape: tuple[int, int] |
         try:
             rows, cols = int(rows), int(cols)
         except (TypeError, ValueError):
-            raise CalibrationError(path, f"key {key!r}: integer rows and cols", f"{rows!r}, {cols!r}") from None
+            raise CalibrationError(
+                path, f"key {key!r}: integer rows and cols", f"{rows!r}, {cols!r}"
+            ) from None
         if arr.size != rows * cols:
             raise CalibrationError(path, f"key {key!r}: {rows}x{cols} = {rows * cols} values", str(arr.size))
         arr = arr.reshape(rows, cols)
@@ -80,11 +84,21 @@ def _matrix(path: Path, data: dict[str, Any], key: str, shape: tuple[int, int] |
         if arr.size == shape[0] * shape[1] and arr.ndim == 1:
             arr = arr.reshape(shape)
         if arr.shape != shape:
-            got = "x".join(map(str, arr.shape)) if arr.ndim else "a scalar"
+            if arr.ndim == 0:
+                got = "a scalar"
+            elif arr.ndim == 1:
+                got = f"{arr.size} values"
+            else:
+                got = "x".join(map(str, arr.shape))
             raise CalibrationError(path, f"key {key!r}: a {shape[0]}x{shape[1]} matrix", got)
     if not np.all(np.isfinite(arr)):
         raise CalibrationError(path, f"key {key!r}: finite values", "NaN or inf")
     return arr
+
+
+_DIST_COUNTS = (0, 4, 5, 8, 12, 14)
+# ROS camera_info distortion models that are OpenCV's pinhole model (others, e.g. equidistant, are not).
+_OPENCV_MODELS = ("plumb_bob", "rational_polynomial")
 
 
 def _int_key(path: Path, data: dict[str, Any], key: str) -> int:
@@ -100,7 +114,13 @@ def load_intrinsics(path: str | Path) -> CameraIntrinsics:
     """Read intrinsics from an OpenCV or ROS calibration YAML file (format detected from its keys).
 
     OpenCV keys: ``image_width``, ``image_height``, ``camera_matrix``, ``distortion_coefficients``
-    (``dist_coeffs`` accepted). ROS keys: the same names, with ``{rows, cols, data}`` mappings.
+    (``dist_coeffs`` accepted). ROS keys: the same names, with ``{rows, cols, data}`` mappings; a ROS
+    ``distortion_model`` other than ``plumb_bob``/``rational_polynomial`` is rejected. Missing
+    distortion means none.
+
+    Raises:
+        CalibrationError: One line naming the file and the key, e.g.
+            ``calib.yaml: expected key 'camera_matrix': a 3x3 matrix, got 2x3``.
     """
     p = Path(path)
     data = _read_yaml(p)
@@ -110,11 +130,25 @@ def load_intrinsics(path: str | Path) -> CameraIntrinsics:
     else:
         dist_key = "distortion_coefficients"
     dist = _matrix(p, data, dist_key, None).reshape(-1) if dist_key in data else np.zeros(0)
+    if dist.size not in _DIST_COUNTS:
+        raise CalibrationError(p, f"key {dist_key!r}: 0, 4, 5, 8, 12 or 14 coefficients", str(dist.size))
+    model = data.get("distortion_model")
+    if model is not None and str(model).strip().lower() not in _OPENCV_MODELS:
+        raise CalibrationError(
+            p, "key 'distortion_model': plumb_bob or rational_polynomial (OpenCV's pinhole model)",
+            repr(model),
+        )
     width = _int_key(p, data, "image_width")
     height = _int_key(p, data, "image_height")
     fx, fy = float(K[0, 0]), float(K[1, 1])
     if fx <= 0 or fy <= 0:
         raise CalibrationError(p, "key 'camera_matrix': positive focal lengths", f"fx={fx:g}, fy={fy:g}")
+    if not np.allclose(K[2], [0.0, 0.0, 1.0]) or K[1, 0] != 0.0:
+        raise CalibrationError(p, "key 'camera_matrix': a camera matrix [fx 0 cx; 0 fy cy; 0 0 1]",
+                               f"rows {K[1].tolist()}, {K[2].tolist()}")
+    if abs(K[0, 1]) > 1e-6 * fx:
+        raise CalibrationError(p, "key 'camera_matrix': zero skew K[0][1] (rowsight has no skew term)",
+                               f"{K[0, 1]:g}")
     try:
         return CameraIntrinsics(width, height, fx, fy, float(K[0, 2]), float(K[1, 2]), tuple(dist))
     except InputError as exc:
@@ -139,7 +173,8 @@ def load_camera(path: str | Path, T_robot_camera: Transform3D | None = None) -> 
         try:
             T_robot_camera = Transform3D.from_matrix(M)
         except InputError as exc:
-            raise CalibrationError(p, f"key 'T_robot_camera': {exc.expected}", exc.got) from None
+            got = " ".join(str(exc.got).split())  # Transform3D prints the matrix over several lines
+            raise CalibrationError(p, f"key 'T_robot_camera': {exc.expected}", got) from None
     return Camera(intr, T_robot_camera)
 
 
@@ -194,7 +229,8 @@ def save_ros_yaml(camera: Camera | CameraIntrinsics, path: str | Path, camera_na
         "projection_matrix": {"rows": 3, "cols": 4, "data": P.reshape(-1).tolist()},
     }
     if isinstance(camera, Camera):
-        doc["T_robot_camera"] = {"rows": 4, "cols": 4, "data": camera.T_robot_camera.matrix().reshape(-1).tolist()}
+        T = camera.T_robot_camera.matrix()
+        doc["T_robot_camera"] = {"rows": 4, "cols": 4, "data": T.reshape(-1).tolist()}
     Path(path).write_text(yaml.safe_dump(doc, sort_keys=False))
 
 

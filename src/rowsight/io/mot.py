@@ -9,6 +9,7 @@ from __future__ import annotations
 import configparser
 import logging
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +20,10 @@ from rowsight.core.boxes import xywh_to_xyxy, xyxy_to_xywh
 from rowsight.core.errors import InputError
 
 log = logging.getLogger(__name__)
+
+_COLUMNS = ("frame", "id", "left", "top", "width", "height", "score", "class", "visibility", "z")
+_SEPARATORS = re.compile(r"[\s;]+")
+_KINDS = ("tracks", "det", "gt")
 
 
 @dataclass(frozen=True)
@@ -37,8 +42,14 @@ class SeqInfo:
 def read_seqinfo(path: str | Path) -> SeqInfo:
     """Read ``seqinfo.ini`` (a file or a sequence folder containing one).
 
+    Keys are matched case-insensitively. ``name`` defaults to the folder name, ``frameRate`` to 30,
+    ``imDir`` to ``img1`` and ``imExt`` to ``.jpg`` (a missing leading dot is added).
+
     Raises:
-        InputError: The file is missing, not INI, or lacks ``seqLength``, ``imWidth`` or ``imHeight``.
+        InputError: The file is missing, not INI, has no ``[Sequence]`` section, lacks ``seqLength``,
+            ``imWidth`` or ``imHeight``, or a number is malformed or not positive. The one-line message
+            names the file and the key, e.g.
+            ``seq/seqinfo.ini: expected key 'imWidth' as int, got 'wide'``.
     """
     p = Path(path)
     if p.is_dir():
@@ -50,7 +61,9 @@ def read_seqinfo(path: str | Path) -> SeqInfo:
     try:
         parser.read_string(p.read_text(errors="replace"))
     except configparser.Error as exc:
-        raise InputError(p, "an INI file with a [Sequence] section", type(exc).__name__) from None
+        raise InputError(p, "an INI file with a [Sequence] section", _ini_problem(exc)) from None
+    except OSError as exc:
+        raise InputError(p, "a readable seqinfo.ini file", exc.strerror or str(exc)) from None
     if not parser.has_section("Sequence"):
         raise InputError(p, "a [Sequence] section", f"sections {parser.sections()}")
     sec = parser["Sequence"]
@@ -58,6 +71,8 @@ def read_seqinfo(path: str | Path) -> SeqInfo:
 
     def get(key: str, conv: type, default: object = None) -> object:
         raw = lower.get(key.lower())
+        if raw is not None and not raw.strip() and default is not None:
+            raw = None  # an empty optional key takes its default
         if raw is None:
             if default is None:
                 raise InputError(p, f"key {key!r} in [Sequence]", "none")
@@ -77,8 +92,27 @@ def read_seqinfo(path: str | Path) -> SeqInfo:
         height_px=int(get("imHeight", int)),  # type: ignore[call-overload]
         frame_rate_hz=float(get("frameRate", float, 30.0)),  # type: ignore[arg-type]
         im_dir=str(get("imDir", str, "img1")),
-        im_ext=str(get("imExt", str, ".jpg")),
+        im_ext=_dotted(str(get("imExt", str, ".jpg"))),
     )
+
+
+def _dotted(ext: str) -> str:
+    return ext if ext.startswith(".") else "." + ext
+
+
+def _ini_problem(exc: configparser.Error) -> str:
+    """A short description of a configparser error, with its line number."""
+    if isinstance(exc, configparser.MissingSectionHeaderError):
+        return f"text before any [section] header (line {exc.lineno})"
+    if isinstance(exc, configparser.DuplicateOptionError):
+        return f"key {exc.option!r} twice in [{exc.section}] (line {exc.lineno})"
+    if isinstance(exc, configparser.DuplicateSectionError):
+        return f"section [{exc.section}] twice (line {exc.lineno})"
+    if isinstance(exc, configparser.ParsingError) and exc.errors:
+        lineno, line = exc.errors[0]
+        shown = str(line).replace("\\n", "")  # configparser keeps repr(line), newline included
+        return f"an unparsable line {lineno}: {shown}"
+    return type(exc).__name__
 
 
 def write_seqinfo(path: str | Path, info: SeqInfo) -> None:
@@ -120,7 +154,9 @@ class MotRecords:
             "ids": np.asarray(self.ids, dtype=np.int64).reshape(-1),
             "xyxy": np.asarray(self.xyxy, dtype=np.float64).reshape(-1, 4),
             "scores": np.asarray(self.scores, dtype=np.float64).reshape(-1),
-            "classes": np.asarray(self.classes, dtype=np.int64).reshape(-1) if len(self.classes) else np.full(n, -1),
+            "classes": np.asarray(self.classes, dtype=np.int64).reshape(-1)
+            if len(self.classes)
+            else np.full(n, -1, dtype=np.int64),
             "visibility": np.asarray(self.visibility, dtype=np.float64).reshape(-1)
             if len(self.visibility)
             else np.full(n, -1.0),
@@ -170,9 +206,14 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
         drop_duplicates: Keep only the first row of a repeated ``(frame, id)`` pair (ids ≥ 0), with a
             warning. Real ground truth has such slips (LettuceMOT B&F1 lists plant 14 twice at frame 41).
 
+    Values are comma-separated (whitespace- or semicolon-separated files are accepted too). Empty
+    values in columns 7–10 read as -1.
+
     Raises:
-        InputError: Unreadable file, a row with fewer than 6 numeric columns, or non-numeric values
-            (the message names the file and line).
+        InputError: Unreadable file, a row with fewer than 6 values, a non-numeric or non-finite value
+            in the first 6 columns, a negative width or height, a non-integer id, or a frame number
+            that is not a 1-based integer. The message names the file and line, e.g.
+            ``gt.txt:12: expected 1-based integer frame numbers, got 0``.
     """
     p = Path(path)
     try:
@@ -184,28 +225,37 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
         s = line.strip()
         if not s or s.startswith("#"):
             continue
-        parts = [x for x in s.replace(";", ",").replace(" ", ",").split(",") if x != ""] if "," not in s else [
-            x.strip() for x in s.split(",")
-        ]
+        where = f"{p}:{lineno}"
+        if "," in s:
+            parts = [x.strip() for x in s.split(",")]
+        else:
+            parts = [x for x in _SEPARATORS.split(s) if x]
         if len(parts) < 6:
-            raise InputError(f"{p}:{lineno}", "at least 6 comma-separated values (frame,id,left,top,width,height)",
+            raise InputError(where, "at least 6 comma-separated values (frame,id,left,top,width,height)",
                              f"{len(parts)}")
-        try:
-            vals = [float(x) if x != "" else -1.0 for x in parts[:10]]
-        except ValueError:
-            raise InputError(f"{p}:{lineno}", "numbers", repr(s[:60])) from None
-        if not all(math.isfinite(v) for v in vals[:6]):
-            raise InputError(f"{p}:{lineno}", "finite numbers", repr(s[:60]))
+        vals: list[float] = []
+        for i, x in enumerate(parts[:10]):
+            if x == "" and i >= 6:
+                vals.append(-1.0)
+                continue
+            try:
+                v = float(x)
+            except ValueError:
+                raise InputError(where, f"a number in column {i + 1} ({_COLUMNS[i]})", repr(x)) from None
+            if not math.isfinite(v):
+                raise InputError(where, f"a finite number in column {i + 1} ({_COLUMNS[i]})", repr(x))
+            vals.append(v)
+        if vals[0] < 1 or vals[0] != round(vals[0]):
+            raise InputError(where, "1-based integer frame numbers", parts[0])
+        if vals[1] != round(vals[1]):
+            raise InputError(where, "an integer id", parts[1])
         if vals[4] < 0 or vals[5] < 0:
-            raise InputError(f"{p}:{lineno}", "non-negative width and height", f"{vals[4]}, {vals[5]}")
+            raise InputError(where, "non-negative width and height", f"{vals[4]:g}, {vals[5]:g}")
         vals += [-1.0] * (9 - len(vals))
         rows.append(vals[:9])
     if not rows:
         return MotRecords.empty()
     a = np.asarray(rows, dtype=np.float64)
-    if np.any(a[:, 0] < 1) or np.any(a[:, 0] != np.round(a[:, 0])):
-        bad = int(np.flatnonzero((a[:, 0] < 1) | (a[:, 0] != np.round(a[:, 0])))[0])
-        raise InputError(p, "1-based integer frame numbers", repr(a[bad, 0]))
     rec = MotRecords(
         frame=a[:, 0].astype(np.int64),
         ids=a[:, 1].astype(np.int64),
@@ -215,12 +265,12 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
         visibility=a[:, 8],
     )
     if drop_duplicates and len(rec):
-        keyed = rec.ids >= 0
-        pairs = rec.frame * (int(rec.ids.max()) + 2) + np.where(keyed, rec.ids, -1)
-        _, first = np.unique(pairs, return_index=True)
-        keep = np.zeros(len(rec), dtype=bool)
-        keep[first] = True
-        keep |= ~keyed
+        keyed = np.flatnonzero(rec.ids >= 0)
+        keep = rec.ids < 0  # detection rows (id -1) are never duplicates of each other
+        if len(keyed):
+            pairs = np.column_stack([rec.frame[keyed], rec.ids[keyed]])
+            _, first = np.unique(pairs, axis=0, return_index=True)
+            keep[keyed[first]] = True
         dups = int((~keep).sum())
         if dups:
             i = int(np.flatnonzero(~keep)[0])
@@ -233,27 +283,44 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
 
 
 def format_mot_rows(rec: MotRecords, kind: str = "tracks") -> str:
-    """Text of a MOTChallenge file. *kind*: ``"tracks"``, ``"det"`` or ``"gt"``."""
+    """Text of a MOTChallenge file, rows sorted by frame then id; boxes with 2 decimals.
+
+    Args:
+        rec: The rows.
+        kind: ``"tracks"`` (``frame,id,box,score,-1,-1,-1``), ``"det"`` (id written as -1) or ``"gt"``
+            (``frame,id,box,flag,class,visibility``: the score column is the MOTChallenge "consider"
+            flag and is written as it is, class -1 becomes 1).
+
+    Raises:
+        InputError: An unknown *kind*.
+    """
+    if kind not in _KINDS:
+        raise InputError("kind", f"one of {', '.join(map(repr, _KINDS))}", repr(kind))
     if len(rec) == 0:
         return ""
     xywh = xyxy_to_xywh(rec.xyxy)
     order = np.lexsort((rec.ids, rec.frame))
     lines = []
     for i in order:
-        l, t, w, h = xywh[i]
+        left, top, w, h = xywh[i]
+        box = f"{left:.2f},{top:.2f},{w:.2f},{h:.2f}"
         if kind == "gt":
-            tail = f"1,{rec.classes[i] if rec.classes[i] >= 0 else 1},{rec.visibility[i]:.3g}"
-            lines.append(f"{rec.frame[i]},{rec.ids[i]},{l:.2f},{t:.2f},{w:.2f},{h:.2f},{tail}")
+            tail = f"{rec.scores[i]:g},{rec.classes[i] if rec.classes[i] >= 0 else 1},{rec.visibility[i]:.3g}"
+            lines.append(f"{rec.frame[i]},{rec.ids[i]},{box},{tail}")
         else:
             ident = -1 if kind == "det" else rec.ids[i]
-            lines.append(f"{rec.frame[i]},{ident},{l:.2f},{t:.2f},{w:.2f},{h:.2f},{rec.scores[i]:.4f},-1,-1,-1")
+            lines.append(f"{rec.frame[i]},{ident},{box},{rec.scores[i]:.4f},-1,-1,-1")
     return "\n".join(lines) + "\n"
 
 
 def write_mot(path: str | Path, rec: MotRecords, kind: str = "tracks") -> None:
-    """Write a MOTChallenge file atomically (temporary file, then rename)."""
+    """Write a MOTChallenge file atomically (temporary file, then rename).
+
+    *kind* is as in :func:`format_mot_rows`; an unknown kind raises before anything is written.
+    """
+    text = format_mot_rows(rec, kind)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(format_mot_rows(rec, kind))
+    tmp.write_text(text)
     tmp.replace(p)

@@ -1,1 +1,1 @@
-"""rowsight.viz."""
+"""Drawing, overlays, HTML reports and live sinks. No algorithm imports this layer."""

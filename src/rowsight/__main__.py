@@ -1,0 +1,3 @@
+from rowsight.cli.main import main
+
+main()

@@ -1,0 +1,175 @@
+"""Entry point of the ``rowsight`` command.
+
+Bad input raises :class:`rowsight.core.errors.RowsightError`; :func:`main` prints its one-line message
+and exits with code 2 (``--debug`` shows the traceback too).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import traceback
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from rowsight.cli.progress import err_console, progress_bar
+
+app = typer.Typer(
+    name="rowsight",
+    help="Perception and task planning for row-crop field robots.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+simulate_app = typer.Typer(help="Render simulated fields with exact ground truth.", no_args_is_help=True)
+app.add_typer(simulate_app, name="simulate")
+eval_app = typer.Typer(help="Score results against ground truth.", no_args_is_help=True)
+app.add_typer(eval_app, name="eval")
+
+_STATE = {"debug": False}
+
+
+@app.callback()
+def _root(
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="More log output.")] = False,
+) -> None:
+    _STATE["debug"] = debug
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.WARNING,
+        format="%(levelname)s: %(message)s",
+        stream=sys.stderr,
+    )
+    logging.captureWarnings(True)
+
+
+def _echo(text: str) -> None:
+    typer.echo(text)
+
+
+@simulate_app.command("topdown")
+def simulate_topdown(
+    out: Annotated[Path, typer.Option("--out", help="Output sequence folder (MOTChallenge layout).")],
+    scenario: Annotated[str, typer.Option(help="straight, back-and-forth, stop-and-go or leave-reenter.")] = "straight",
+    seed: Annotated[int, typer.Option(help="Random seed; the same seed gives the same sequence.")] = 0,
+    frames: Annotated[int | None, typer.Option(help="Number of frames (default: the scenario's length).")] = None,
+    crop: Annotated[str, typer.Option(help="Crop kind: lettuce or cabbage.")] = "lettuce",
+    config: Annotated[Path | None, typer.Option(help="YAML file with TopDownSimConfig keys.")] = None,
+) -> None:
+    """Render a top-down field sequence with ground truth (img1/, gt/gt.txt, seqinfo.ini, poses.csv, ...)."""
+    from rowsight.apps.simulate import simulate_topdown_sequence
+
+    with progress_bar("simulating") as progress:
+        summary = simulate_topdown_sequence(out, scenario=scenario, seed=seed, frames=frames, crop=crop,
+                                            config_path=config, progress=progress)
+    _echo(summary)
+
+
+@app.command("detect")
+def detect(
+    source: Annotated[Path, typer.Argument(help="Video file, image folder or MOTChallenge sequence folder.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")],
+    masks: Annotated[bool, typer.Option("--masks", help="Write masks/<image stem>.png (255 = vegetation).")] = False,
+    overlay: Annotated[bool, typer.Option("--overlay", help="Write overlay.mp4 with the detections.")] = False,
+    config: Annotated[Path | None, typer.Option(help="YAML with VegetationDetectorConfig keys.")] = None,
+) -> None:
+    """Detect plants; write det.txt (MOTChallenge detections), optional masks and overlay."""
+    from rowsight.apps.detect import run_detect
+    from rowsight.apps.settings import load_detector
+
+    detector = load_detector(config)
+    with progress_bar("detecting") as progress:
+        res = run_detect(source, out, detector=detector, write_masks=masks, overlay=overlay, progress=progress)
+    skipped = ", ".join(f"{k}: {v}" for k, v in res.skipped.items() if v)
+    _echo(f"{res.frames} frames, {res.detections} detections → {res.det_path}"
+          + (f" (skipped {skipped})" if skipped else ""))
+
+
+@app.command("track")
+def track(
+    source: Annotated[Path, typer.Argument(help="MOTChallenge sequence folder, video, image folder, or a folder "
+                                                "without images when --detections is given.")],
+    out: Annotated[Path, typer.Option("--out", help="Output tracker file (MOTChallenge).")],
+    tracker: Annotated[str, typer.Option(help="Tracker: fieldmap (default), lettucetrack or sort.")] = "fieldmap",
+    detections: Annotated[Path | None, typer.Option(help="MOTChallenge detection file (else det/det.txt, "
+                                                          "else the vegetation detector).")] = None,
+    odometry: Annotated[Path | None, typer.Option(help="Wheel odometry CSV (frame,t_s,x_odom_m,y_odom_m,"
+                                                       "yaw_odom_rad).")] = None,
+    camera: Annotated[Path | None, typer.Option(help="Calibration YAML (OpenCV or ROS) with T_robot_camera.")] = None,
+    no_images: Annotated[bool, typer.Option("--no-images", help="Ignore images: track on detections alone.")] = False,
+) -> None:
+    """Give every plant one id; write frame,id,left,top,width,height,score,-1,-1,-1 rows."""
+    from rowsight.apps.track import run_track
+
+    with progress_bar("tracking") as progress:
+        res = run_track(source, out, tracker=tracker, detections=detections, odometry=odometry, camera=camera,
+                        use_images=not no_images, progress=progress)
+    mode = "images + detections" if res.used_images else "detections only"
+    _echo(f"{res.frames} frames ({mode}), {res.ids} plant ids, {res.rows} rows → {res.out_path}")
+
+
+@eval_app.command("mot")
+def eval_mot(
+    gt: Annotated[Path, typer.Option("--gt", help="MOTChallenge sequence folder (or a folder of them).")],
+    tracks: Annotated[Path, typer.Option("--tracks", help="Tracker file, or a folder of <seq>.txt.")],
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write all metrics as JSON.")] = None,
+) -> None:
+    """HOTA, DetA, AssA, MOTA, IDF1, IDSW (TrackEval) and spray-once counts per ground-truth plant."""
+    from rowsight.apps.common import write_json
+    from rowsight.eval.mot import evaluate_mot_paths
+
+    results = evaluate_mot_paths(gt, tracks)
+    header = f"{'sequence':<16}{'HOTA':>7}{'DetA':>7}{'AssA':>7}{'MOTA':>7}{'IDF1':>7}{'IDSW':>6}" \
+             f"{'plants':>8}{'once':>6}{'twice+':>8}{'missed':>8}{'merged':>8}"
+    _echo(header)
+    for name, m in results.items():
+        s = m.spray
+        _echo(f"{name:<16}{m.hota:7.1f}{m.deta:7.1f}{m.assa:7.1f}{m.mota:7.1f}{m.idf1:7.1f}{m.idsw:6d}"
+              f"{s.plants:8d}{s.sprayed_once:6d}{s.sprayed_multiple:8d}{s.missed:8d}{s.merged_ids:8d}")
+    if json_out is not None:
+        write_json(json_out, {k: v.as_dict() for k, v in results.items()})
+
+
+@app.command("demo")
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("rowsight-demo"),
+    frames: Annotated[int | None, typer.Option(help="Frames to simulate (default: the full scenario).")] = None,
+    seed: Annotated[int, typer.Option(help="Simulator seed.")] = 0,
+) -> None:
+    """Simulate a back-and-forth run, detect, and write overlay.mp4, report.html and metrics.json."""
+    from rowsight.apps.demo import run_demo
+
+    with progress_bar("demo") as progress:
+        result = run_demo(out, frames=frames, seed=seed, progress=progress)
+    _echo(result.summary())
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI; user errors → one line on stderr and exit code 2."""
+    from rowsight.core.errors import RowsightError
+
+    args = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in args
+    try:
+        app(args=args, prog_name="rowsight", standalone_mode=True)
+    except RowsightError as exc:
+        if debug:
+            traceback.print_exc()
+        err_console.print(f"error: {exc}", markup=False, highlight=False)
+        sys.exit(2)
+    except OSError as exc:
+        if debug:
+            traceback.print_exc()
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        err_console.print(f"error: {where}{exc.strerror or exc}", markup=False, highlight=False)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,423 @@
+"""``VegetationDetector``: rowsight's default, weight-free plant detector (registered as ``"vegetation"``).
+
+Pipeline (after Visentin et al. 2023, paper 002, §2.5, with an index threshold in place of the paper's
+HSV box by default):
+
+1. **Resize** the frame by ``scale`` (``cv2.INTER_AREA``) — every later step runs at that resolution.
+2. **Greenness**: the vegetation index ``index`` mapped to uint8 (:func:`rowsight.vision.indices.index_u8`),
+   smoothed by a Gaussian of ``blur_sigma_px`` (full-resolution pixels) to suppress sensor noise.
+3. **Threshold** (``threshold_method``): Kittler–Illingworth minimum error (default), Otsu, a fixed
+   value, or paper 002's HSV box (optionally with illuminance-dependent minimum S and V). Automatic
+   thresholds are never below ``index_floor``, so bare soil stays empty.
+4. :meth:`VegetationDetector.segment` returns that mask at full resolution (the greenness is upsampled
+   bilinearly before thresholding, which keeps thin leaves), minus specks under ``speck_area_px``.
+5. :meth:`VegetationDetector.detect` goes on at the working resolution: opening by a disk of
+   ``open_kernel_px``, closing by a disk of ``close_kernel_px``, connected components, fragments under
+   ``speck_area_px`` dropped, adaptive merging of fragments into plants
+   (:func:`rowsight.vision.fragments.merge_fragments`), plants outside ``[min_area_px, max_area_px]``
+   dropped, boxes mapped back to full resolution.
+
+Sizes (kernels, areas, sigma) are always in **full-resolution** pixels and are scaled internally, so
+changing ``scale`` trades speed for detail without retuning. Scores: ``m / (m + m_ref)`` where ``m`` is
+the plant's mean greenness margin above the threshold and ``m_ref`` the mean margin of all vegetation
+pixels in the frame (an average plant scores 0.5, a faint one near 0, a vivid one near 1).
+
+**Why these defaults** (``bench/cwfid.py``, 40 CWFID images, mean vegetation IoU): the naive
+``2G − R − B`` + Otsu scores 0.866; Otsu lands too high when vegetation covers ~10 % of the image and
+misses leaf edges, while minimum-error thresholding fits the unequal class sizes and spreads (0.940);
+a ~1 px blur and the speck filter add the rest (0.9415 at ``scale=0.5``, 0.9435 at 1.0). The chromatic
+ExG amplifies noise on dark soil (0.81 with the same pipeline), so the un-normalised ``exg_rgb`` is the
+default. Nothing is fitted to CWFID: tuning blur, speck area and threshold method on half of the images
+gains ≤ 0.004 IoU on the other half. Merging is conservative (fragments at most a tenth of the plant,
+touching or within 5 % of its size) because in dense weedy rows the nearest fragment is often another
+plant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from rowsight.core.boxes import touches_border
+from rowsight.core.detections import Detections
+from rowsight.core.errors import ConfigError, InputError
+from rowsight.core.frame import Frame
+from rowsight.detect.base import DETECTORS
+from rowsight.vision.fragments import MergeParams, merge_fragments
+from rowsight.vision.indices import check_image, index_spec, index_u8
+from rowsight.vision.morphology import (
+    close_mask,
+    connected_components,
+    open_mask,
+    remove_small_areas,
+    scaled_diameter,
+)
+from rowsight.vision.threshold import (
+    THRESHOLD_METHODS,
+    Cubic,
+    HsvRange,
+    ThresholdMethod,
+    apply_level,
+    auto_level,
+    hsv_mask,
+    illuminance_hsv_range,
+)
+
+Pair = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class VegetationDetectorConfig:
+    """Configuration of :class:`VegetationDetector` (fields mirror its constructor; see there)."""
+
+    index: str = "exg_rgb"
+    threshold_method: ThresholdMethod = "min_error"
+    fixed_threshold: float | None = None
+    index_floor: float | None = None
+    blur_sigma_px: float = 1.0
+    hsv_h_range: Pair = (0.14, 0.50)
+    hsv_s_range: Pair = (0.30, 1.0)
+    hsv_v_range: Pair = (0.25, 1.0)
+    hsv_s_min_coeffs: Cubic = (0.30, 0.0, 0.0, 0.0)
+    hsv_v_min_coeffs: Cubic = (0.25, 0.0, 0.0, 0.0)
+    illuminance_lux: float | None = None
+    speck_area_px: float = 32.0
+    open_kernel_px: int = 3
+    close_kernel_px: int = 10
+    min_area_px: float = 64.0
+    max_area_px: float | None = None
+    merge_distance_frac: float = 0.05
+    merge_max_distance_px: float | None = None
+    merge_area_ratio: float = 0.1
+    scale: float = 0.5
+    return_masks: bool = False
+
+
+@DETECTORS.register("vegetation", config=VegetationDetectorConfig)
+class VegetationDetector:
+    """Plants as green connected regions: vegetation index → threshold → morphology → merging.
+
+    Args:
+        index: Vegetation index name (:data:`rowsight.vision.indices.INDICES`: ``exg``, ``exg_rgb``,
+            ``exgr``, ``cive``, ``ndi``, ``ndvi``). ``exg_rgb`` (``2G − R − B``) is robust on dark, noisy
+            soil; the chromatic ``exg`` is brightness-invariant (helps under shadows, hurts on dark
+            soil); ``ndvi`` needs ``frame.nir``.
+        threshold_method: ``"min_error"`` (Kittler–Illingworth, default; suits a little vegetation on a
+            lot of soil), ``"otsu"`` (tends to cut leaf edges when vegetation is sparse), ``"fixed"``
+            (``fixed_threshold``) or ``"hsv"`` (paper 002's HSV box; the index is not used).
+        fixed_threshold: Threshold in the index's own units for ``"fixed"`` (``None``: the index's
+            default, e.g. 40 for ``exg_rgb``). Raising it keeps only greener pixels.
+        index_floor: Limit on the soil side of an automatic threshold, in index units (``None``: the
+            index's default, 20 for ``exg_rgb``): a pixel is vegetation only if it is at least this
+            green (for CIVE, whose vegetation is low, only if below it). Raising it (towards
+            vegetation) suppresses greenish soil but loses pale leaves; it is what keeps a frame
+            without plants empty.
+        blur_sigma_px: Gaussian sigma (full-resolution px) applied to the greenness (or, for ``"hsv"``,
+            the image) before thresholding. About 1 px removes pixel noise; much more smears leaf edges
+            into soil and lowers the automatic threshold; 0 disables it.
+        hsv_h_range: ``(h_min, h_max)`` hue in ``[0, 1]`` (fraction of the circle; 0.333 = green). Wider
+            keeps yellower / bluer greens. Fixed over illuminance, as in paper 002.
+        hsv_s_range: ``(s_min, s_max)`` saturation in ``[0, 1]``; ``s_min`` is used when
+            ``illuminance_lux`` is ``None``. Raising ``s_min`` drops greyish pixels (soil, glare).
+        hsv_v_range: ``(v_min, v_max)`` value in ``[0, 1]``; ``v_min`` as above. Raising ``v_min`` drops
+            dark pixels (shadows).
+        hsv_s_min_coeffs: ``(c0, c1, c2, c3)``: minimum S as a cubic in illuminance (kilolux) when
+            ``illuminance_lux`` is given (:func:`rowsight.vision.threshold.illuminance_cubic`).
+        hsv_v_min_coeffs: The same for the minimum V.
+        illuminance_lux: Scene illuminance in lux from a light meter, or ``None`` (not used).
+        speck_area_px: Vegetation blobs under this many full-resolution px² are noise: removed from
+            :meth:`segment`'s mask and ignored before merging. Raising it cleans more but loses seedlings.
+        open_kernel_px: Opening disk diameter (full-res px; paper 002: 3). Larger removes thicker
+            noise and thin leaves; 1 disables.
+        close_kernel_px: Closing disk diameter (full-res px; paper 002: 10). Larger joins leaves further
+            apart into one region (and, too large, neighbouring plants); 1 disables.
+        min_area_px: Plants (after merging) under this many full-res px² are dropped. Raising it drops
+            small weeds.
+        max_area_px: Plants over this many full-res px² are dropped (``None``: no limit).
+        merge_distance_frac: A fragment joins its nearest neighbour when their box gap is at most this
+            fraction of the larger one's equivalent diameter (:mod:`rowsight.vision.fragments`). Raising
+            it merges stray leaves from further away (and neighbouring plants); 0 disables merging.
+        merge_max_distance_px: Cap on that gap in full-res px (``None``: no cap).
+        merge_area_ratio: The smaller fragment may have at most this fraction of the larger one's area,
+            in ``(0, 1]``. Lowering it keeps similar-sized neighbours apart.
+        scale: Working resolution as a fraction of the frame's, in ``(0, 1]``. Lower is faster (about
+            ``scale²``) and coarser; 0.5 loses almost no accuracy on 1 Mpx images.
+        return_masks: Attach ``(N, H, W)`` instance masks (full resolution) to the detections.
+
+    Raises:
+        ConfigError: A parameter is out of range or an unknown name (index, threshold method).
+    """
+
+    def __init__(
+        self,
+        index: str = "exg_rgb",
+        threshold_method: ThresholdMethod = "min_error",
+        fixed_threshold: float | None = None,
+        index_floor: float | None = None,
+        blur_sigma_px: float = 1.0,
+        hsv_h_range: Pair = (0.14, 0.50),
+        hsv_s_range: Pair = (0.30, 1.0),
+        hsv_v_range: Pair = (0.25, 1.0),
+        hsv_s_min_coeffs: Cubic = (0.30, 0.0, 0.0, 0.0),
+        hsv_v_min_coeffs: Cubic = (0.25, 0.0, 0.0, 0.0),
+        illuminance_lux: float | None = None,
+        speck_area_px: float = 32.0,
+        open_kernel_px: int = 3,
+        close_kernel_px: int = 10,
+        min_area_px: float = 64.0,
+        max_area_px: float | None = None,
+        merge_distance_frac: float = 0.05,
+        merge_max_distance_px: float | None = None,
+        merge_area_ratio: float = 0.1,
+        scale: float = 0.5,
+        return_masks: bool = False,
+    ) -> None:
+        self.spec = index_spec(index)
+        if threshold_method not in THRESHOLD_METHODS:
+            raise ConfigError(
+                f"unknown threshold_method {threshold_method!r}; known: {', '.join(THRESHOLD_METHODS)}"
+            )
+        if not (0.0 < scale <= 1.0):
+            raise ConfigError(f"scale must be in (0, 1], got {scale!r}")
+        if blur_sigma_px < 0 or speck_area_px < 0 or min_area_px < 0:
+            raise ConfigError("blur_sigma_px, speck_area_px and min_area_px must be >= 0")
+        if max_area_px is not None and max_area_px < min_area_px:
+            raise ConfigError(f"max_area_px ({max_area_px}) must be >= min_area_px ({min_area_px})")
+        if open_kernel_px < 0 or close_kernel_px < 0:
+            raise ConfigError("open_kernel_px and close_kernel_px must be >= 0")
+        if illuminance_lux is not None and not (math.isfinite(illuminance_lux) and illuminance_lux >= 0):
+            raise ConfigError(f"illuminance_lux must be >= 0 or None, got {illuminance_lux!r}")
+        try:
+            self.hsv_base = HsvRange(*hsv_h_range, *hsv_s_range, *hsv_v_range)
+            self.hsv_range = illuminance_hsv_range(
+                illuminance_lux, self.hsv_base, hsv_s_min_coeffs, hsv_v_min_coeffs
+            )
+            self.merge = MergeParams(
+                merge_distance_frac,
+                None if merge_max_distance_px is None else merge_max_distance_px * scale,
+                merge_area_ratio,
+            )
+        except (InputError, TypeError) as exc:
+            raise ConfigError(f"VegetationDetector: {exc}") from None
+        self.index = index
+        self.threshold_method: ThresholdMethod = threshold_method
+        self.fixed_threshold = self.spec.default_fixed if fixed_threshold is None else float(fixed_threshold)
+        self.index_floor = self.spec.default_floor if index_floor is None else float(index_floor)
+        self.blur_sigma_px = float(blur_sigma_px)
+        self.illuminance_lux = illuminance_lux
+        self.speck_area_px = float(speck_area_px)
+        self.open_kernel_px = int(open_kernel_px)
+        self.close_kernel_px = int(close_kernel_px)
+        self.min_area_px = float(min_area_px)
+        self.max_area_px = None if max_area_px is None else float(max_area_px)
+        self.scale = float(scale)
+        self.return_masks = bool(return_masks)
+
+    # ------------------------------------------------------------------------------------ internals
+    def _working(
+        self, image_bgr: NDArray[np.uint8], nir: NDArray[np.generic] | None
+    ) -> tuple[NDArray[np.uint8], NDArray[np.generic] | None]:
+        check_image(image_bgr)
+        if self.spec.needs_nir and self.threshold_method != "hsv" and nir is None:
+            raise InputError(None, f"a NIR channel for the {self.index!r} index", "none")
+        if nir is not None and np.asarray(nir).shape != image_bgr.shape[:2]:
+            raise InputError(None, f"a NIR channel of shape {image_bgr.shape[:2]}", str(np.shape(nir)))
+        if self.scale >= 1.0:
+            return image_bgr, nir
+        h, w = image_bgr.shape[:2]
+        size = (max(1, round(w * self.scale)), max(1, round(h * self.scale)))
+        small = cv2.resize(image_bgr, size, interpolation=cv2.INTER_AREA)
+        if nir is not None and self.spec.needs_nir:
+            n = np.asarray(nir)
+            n = n.astype(np.float32) if n.dtype not in (np.uint8, np.uint16, np.float32) else n
+            nir = cv2.resize(n, size, interpolation=cv2.INTER_AREA)
+        return small, nir
+
+    def _sigma(self) -> float:
+        return self.blur_sigma_px * self.scale
+
+    def _greenness(
+        self, small: NDArray[np.uint8], nir: NDArray[np.generic] | None
+    ) -> tuple[NDArray[np.uint8], float]:
+        """Smoothed greenness ``(h, w)`` uint8 at working resolution and its threshold level."""
+        g = index_u8(self.index, small, nir)
+        if self._sigma() >= 0.3:
+            g = cv2.GaussianBlur(g, (0, 0), self._sigma())
+        if self.threshold_method == "fixed":
+            level = float(self.spec.to_u8(self.fixed_threshold))
+        else:
+            floor = float(self.spec.to_u8(self.index_floor))
+            level = auto_level(g, self.threshold_method, floor)  # type: ignore[arg-type]
+        return g, level
+
+    def _hsv(self, small: NDArray[np.uint8]) -> NDArray[np.bool_]:
+        if self._sigma() >= 0.3:
+            small = cv2.GaussianBlur(small, (0, 0), self._sigma())
+        return hsv_mask(small, self.hsv_range)
+
+    def _empty(self, h: int, w: int) -> Detections:
+        return Detections.empty((h, w) if self.return_masks else None).with_data(
+            clipped=np.zeros(0, dtype=bool), fragments=np.zeros(0, dtype=np.int64)
+        )
+
+    # ------------------------------------------------------------------------------------ public
+    def segment(
+        self, image_bgr: NDArray[np.uint8], nir: NDArray[np.generic] | None = None
+    ) -> NDArray[np.bool_]:
+        """Semantic vegetation mask: every vegetation pixel of the image.
+
+        Args:
+            image_bgr: ``(H, W, 3)`` uint8 BGR image (not modified).
+            nir: Optional ``(H, W)`` NIR channel (needed by the ``ndvi`` index).
+
+        Returns:
+            ``(H, W)`` bool, True = vegetation, at the image's full resolution.
+
+        Raises:
+            InputError: Not a BGR uint8 image, or a missing/mis-shaped NIR channel.
+        """
+        small, nir_s = self._working(image_bgr, nir)
+        h, w = image_bgr.shape[:2]
+        if self.threshold_method == "hsv":
+            m = self._hsv(small)
+            if m.shape != (h, w):
+                up = cv2.resize(m.view(np.uint8) * np.uint8(255), (w, h), interpolation=cv2.INTER_LINEAR)
+                m = up > 127
+        else:
+            g, level = self._greenness(small, nir_s)
+            if g.shape != (h, w):
+                g = cv2.resize(g, (w, h), interpolation=cv2.INTER_LINEAR)
+            m = apply_level(g, level)
+        return remove_small_areas(m, self.speck_area_px)
+
+    def detect(self, frame: Frame) -> Detections:
+        """One detection per plant.
+
+        Args:
+            frame: The frame (its image is not modified).
+
+        Returns:
+            ``Detections`` with full-resolution boxes (pixel edges, inside the image), scores in
+            ``[0, 1]``, ``class_ids`` 0, areas in full-res px² (pixels of the cleaned plant region),
+            instance masks when ``return_masks``, and ``data`` columns ``"clipped"`` (bool: the box
+            touches the image border) and ``"fragments"`` (int: mask fragments merged into the plant).
+
+        Raises:
+            InputError: The index needs a NIR channel and the frame has none.
+        """
+        image = frame.image
+        small, nir_s = self._working(image, frame.nir)
+        if self.threshold_method == "hsv":
+            veg = self._hsv(small)
+            g = index_u8("exg_rgb", small)
+            level = float(index_spec("exg_rgb").to_u8(0.0))
+        else:
+            g, level = self._greenness(small, nir_s)
+            veg = apply_level(g, level)
+        return self._plants(veg, g, level, image.shape[:2])
+
+    def detect_mask(self, vegetation: NDArray[np.generic]) -> Detections:
+        """Plants of a given full-resolution vegetation mask (e.g. from another segmenter).
+
+        Runs the same cleanup, merging and area limits as :meth:`detect` at ``scale``. Without colour
+        the scores are all 1.0.
+
+        Args:
+            vegetation: ``(H, W)`` bool mask, True = vegetation.
+        """
+        m = np.asarray(vegetation)
+        if m.ndim != 2:
+            raise InputError(None, "an (H, W) vegetation mask", f"shape {m.shape}")
+        h, w = m.shape
+        veg = m.astype(bool)
+        if self.scale < 1.0:
+            size = (max(1, round(w * self.scale)), max(1, round(h * self.scale)))
+            veg = cv2.resize(veg.view(np.uint8) * np.uint8(255), size, interpolation=cv2.INTER_AREA) > 127
+        return self._plants(veg, None, 0.0, (h, w))
+
+    def _plants(
+        self,
+        veg: NDArray[np.bool_],
+        g: NDArray[np.uint8] | None,
+        level: float,
+        full_hw: tuple[int, ...],
+    ) -> Detections:
+        """Detections from a working-resolution vegetation mask (and its greenness, for scores)."""
+        h, w = int(full_hw[0]), int(full_hw[1])
+        hs, ws = veg.shape
+        if not veg.any():
+            return self._empty(h, w)
+        s = self.scale
+        m = open_mask(veg, scaled_diameter(self.open_kernel_px, s))
+        m = close_mask(m, scaled_diameter(self.close_kernel_px, s))
+        comps = connected_components(m)
+        keep = comps.areas_px >= self.speck_area_px * s * s
+        if not keep.any():
+            return self._empty(h, w)
+        idx = np.flatnonzero(keep)
+        groups = merge_fragments(comps.xyxy[idx], comps.areas_px[idx], self.merge)
+        k = int(groups.max()) + 1
+        area_s = np.bincount(groups, weights=comps.areas_px[idx], minlength=k)
+        if g is None:
+            scores = np.ones(k)
+        else:
+            # mean greenness per plant, sampled on every other row and column (a statistic; 4× cheaper;
+            # a plant with no sampled pixel scores 0)
+            lab_sub = comps.labels[::2, ::2].ravel()
+            lab_sum = np.bincount(lab_sub, weights=g[::2, ::2].ravel(), minlength=len(comps) + 1)[1:]
+            lab_cnt = np.bincount(lab_sub, minlength=len(comps) + 1)[1:]
+            cnt = np.bincount(groups, weights=lab_cnt[idx], minlength=k)
+            g_mean = np.bincount(groups, weights=lab_sum[idx], minlength=k) / np.maximum(cnt, 1.0)
+            ref = max(cv2.mean(g, mask=veg.view(np.uint8))[0] - level, 1.0)
+            margin = np.where(cnt > 0, np.maximum(g_mean - level, 0.0), 0.0)
+            scores = margin / (margin + ref)
+        # boxes and centroids back to full resolution
+        sx, sy = w / ws, h / hs
+        boxes = np.empty((k, 4))
+        boxes[:, :2] = np.inf
+        boxes[:, 2:] = -np.inf
+        cb = comps.xyxy[idx]
+        for j, red in ((0, np.minimum), (1, np.minimum), (2, np.maximum), (3, np.maximum)):
+            red.at(boxes[:, j], groups, cb[:, j])
+        boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]] * sx, 0, w)
+        boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]] * sy, 0, h)
+        cw = comps.centroids[idx] * comps.areas_px[idx, None]
+        cent_s = np.column_stack(
+            [np.bincount(groups, weights=cw[:, j], minlength=k) for j in (0, 1)]
+        ) / np.maximum(area_s, 1.0)[:, None]
+        cents = np.column_stack([(cent_s[:, 0] + 0.5) * sx - 0.5, (cent_s[:, 1] + 0.5) * sy - 0.5])
+        areas = area_s * sx * sy
+        nfrag = np.bincount(groups, minlength=k)
+        ok = areas >= self.min_area_px
+        if self.max_area_px is not None:
+            ok &= areas <= self.max_area_px
+        if not ok.any():
+            return self._empty(h, w)
+        sel = np.flatnonzero(ok)
+        masks = None
+        if self.return_masks:
+            remap = np.full(k, -1, dtype=np.int32)
+            remap[sel] = np.arange(len(sel), dtype=np.int32)
+            lut = np.zeros(len(comps) + 1, dtype=np.int32)  # label → plant number (1…), 0 = none
+            lut[idx + 1] = remap[groups] + 1
+            plant_map = lut[comps.labels]
+            if plant_map.shape != (h, w):
+                plant_map = cv2.resize(plant_map, (w, h), interpolation=cv2.INTER_NEAREST)
+            masks = plant_map[None, :, :] == np.arange(1, len(sel) + 1, dtype=np.int32)[:, None, None]
+        xyxy = boxes[sel]
+        return Detections(
+            xyxy,
+            scores=scores[sel],
+            class_ids=np.zeros(len(sel), dtype=np.int64),
+            masks=masks,
+            centroids=cents[sel],
+            areas=areas[sel],
+            data={
+                "clipped": touches_border(xyxy, w, h),
+                "fragments": nfrag[sel].astype(np.int64),
+            },
+        )

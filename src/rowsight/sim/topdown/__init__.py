@@ -1,0 +1,40 @@
+"""Top-down field simulator: a nadir camera over crop rows, with exact ground truth.
+
+rowsight's embedded default data source and test bench. A :class:`TopDownSimulator` plans a run (robot
+motion from a registered scenario, a field of crops and weeds, soil, lighting); the :class:`SimRun`
+renders frames lazily (a pre-rendered, tiled ground mosaic warped through the camera model, then
+photometric effects) and yields the :class:`~rowsight.core.frame.Frame` a real source would give, with
+ground truth on the side. :func:`write_sequence` writes a MOTChallenge folder.
+
+Modules: :mod:`~.field` (rows, plants, truth boxes), :mod:`~.plants` (leaf geometry and sprites),
+:mod:`~.texture` (soil), :mod:`~.noise`, :mod:`~.motion` (scenarios, driving, odometry),
+:mod:`~.mosaic` (tiles), :mod:`~.effects` (illumination, shadows, blur, noise),
+:mod:`~.simulator`, :mod:`~.sequence`.
+"""
+
+from rowsight.sim.topdown.field import CROP, WEED, PlantTable, RowLayout
+from rowsight.sim.topdown.motion import SCENARIOS, MotionPlan, Move, Path, Pause, Scenario, ScenarioContext, Trajectory
+from rowsight.sim.topdown.sequence import gt_records, write_sequence
+from rowsight.sim.topdown.simulator import FrameTruth, SimFrame, SimRun, TopDownSimConfig, TopDownSimulator
+
+__all__ = [
+    "CROP",
+    "SCENARIOS",
+    "WEED",
+    "FrameTruth",
+    "MotionPlan",
+    "Move",
+    "Path",
+    "Pause",
+    "PlantTable",
+    "RowLayout",
+    "Scenario",
+    "ScenarioContext",
+    "SimFrame",
+    "SimRun",
+    "TopDownSimConfig",
+    "TopDownSimulator",
+    "Trajectory",
+    "gt_records",
+    "write_sequence",
+]

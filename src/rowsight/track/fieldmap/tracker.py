@@ -1,0 +1,614 @@
+"""``fieldmap``: the default tracker — ego-motion, a persistent field map, and map-based re-identification.
+
+Every detection is mapped through the camera model onto the ground and into the field frame with the
+robot's estimated pose. The pose is predicted from image ego-motion, wheel odometry or a constant-velocity
+model (whichever are available, fused), then corrected by registering the detections against the plants
+already in the map. A plant keeps its id however long it was out of view: when it comes back, it is found
+where the map says it is. Ids are issued by this instance only, once a candidate has been seen in
+``min_hits`` frames, and never to a second plant.
+
+Boxes that touch the image border are partial views: their centres are biased, so they never move a map
+plant or the pose; they are matched by overlap with the map's predicted (clipped) box instead.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rowsight.core.assignment import assign
+from rowsight.core.boxes import box_iou, clip_boxes, touches_border
+from rowsight.core.camera import Camera
+from rowsight.core.detections import Detections
+from rowsight.core.frame import Odometry
+from rowsight.core.tracks import Tracks
+from rowsight.core.transforms import Pose2D
+from rowsight.track.base import TRACKERS
+from rowsight.track.egomotion import EgoMotion, ImageEgoMotion, odometry_delta
+from rowsight.track.fieldmap.plant_map import PlantMap
+from rowsight.track.fieldmap.relocalize import relocalize
+from rowsight.track.registration import fit_rigid_2d
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FieldMapTrackerConfig:
+    """Parameters of :class:`FieldMapTracker` (mirrors its constructor, ``camera`` aside)."""
+
+    use_images: bool = True
+    frame_rate_hz: float = 30.0
+    gate_m: float = 0.05
+    max_gate_m: float = 0.12
+    iou_gate: float = 0.25
+    min_hits: int = 2
+    max_tentative_misses: int = 3
+    min_separation_m: float = 0.07
+    position_window: int = 40
+    refine_boxes: bool = True
+    offset_smoothing: float = 0.25
+    size_smoothing: float = 0.1
+    border_blend: float = 1.0
+    fill_missing: bool = True
+    max_fill_frames: int = 8
+    min_detection_ratio: float = 0.6
+    border_margin_px: float = 8.0
+    relocalize_sigma_m: float = 0.06
+    relocalize_tol_m: float = 0.02
+    lost_patience_frames: int = 45
+    vo_weight: float = 0.7
+
+
+@dataclass(frozen=True)
+class PoseEstimate:
+    """The tracker's pose after a frame (for sinks, the ledger and tests)."""
+
+    T_field_robot: Pose2D
+    sigma_m: float
+    matched: int
+    source: str
+    lost: bool
+
+
+class FieldMapTracker:
+    """Spray-once tracker on a persistent map of plants in field coordinates.
+
+    Args:
+        camera: Camera model (pixels ↔ robot metres). ``None`` assumes a downward camera at 1.5 m with
+            a 1280 px focal length matching the image size seen first (the LettuceMOT set-up).
+        use_images: Estimate ego-motion from images when they are given.
+        frame_rate_hz: Frames per second, for time stamps when ``t_s`` is not given.
+        gate_m: Largest ground distance (m) between a detection and its predicted plant when the pose is
+            certain. Raising it tolerates worse predictions but risks swapping neighbours.
+        max_gate_m: The gate's ceiling while the pose is uncertain (keep below half the plant spacing).
+        iou_gate: Least IoU between a border-clipped detection and a predicted box to match them.
+        min_hits: Frames a new plant must be seen before it gets an id. Raising it suppresses
+            false positives but reports new plants later.
+        max_tentative_misses: In-view frames a candidate may be missed before it is dropped.
+        min_separation_m: An unmatched detection this close to a known plant is treated as a fragment of
+            it, never as a new plant (guards against second ids).
+        position_window: Observations averaged into a plant's position; higher is smoother, lower adapts
+            faster to pose drift.
+        refine_boxes: Report boxes from the map (smoothed size, projected position plus a smoothed offset)
+            instead of raw detections.
+        offset_smoothing: EMA gain of each plant's offset between its detected centre and the map's
+            projection. Higher follows the detections more closely (and their noise); lower trusts the map.
+        size_smoothing: EMA gain of each plant's box size (after the first ``1/size_smoothing``
+            observations, which are averaged). Higher adapts faster to a plant's apparent size changes.
+        border_blend: Weight of the detection's own box (against the map's clipped box) for plants cut by
+            the image border, where a few pixels matter most.
+        fill_missing: Report confirmed plants the detector missed in this frame (predicted boxes).
+        max_fill_frames: Longest run of consecutive filled-in frames for one plant.
+        min_detection_ratio: Least fraction of in-view frames a plant was detected in to be filled in.
+        border_margin_px: Boxes within this many pixels of the image edge count as clipped.
+        relocalize_sigma_m: Pose uncertainty (m) beyond which a global search against the map runs.
+        relocalize_tol_m: Inlier distance of the global search.
+        lost_patience_frames: While lost near mapped plants, new ids are withheld this many frames.
+        vo_weight: Weight of image ego-motion against wheel odometry when both are available.
+    """
+
+    def __init__(
+        self,
+        camera: Camera | None = None,
+        use_images: bool = True,
+        frame_rate_hz: float = 30.0,
+        gate_m: float = 0.05,
+        max_gate_m: float = 0.12,
+        iou_gate: float = 0.25,
+        min_hits: int = 2,
+        max_tentative_misses: int = 3,
+        min_separation_m: float = 0.07,
+        position_window: int = 40,
+        refine_boxes: bool = True,
+        offset_smoothing: float = 0.25,
+        size_smoothing: float = 0.1,
+        border_blend: float = 1.0,
+        fill_missing: bool = True,
+        max_fill_frames: int = 8,
+        min_detection_ratio: float = 0.6,
+        border_margin_px: float = 8.0,
+        relocalize_sigma_m: float = 0.06,
+        relocalize_tol_m: float = 0.02,
+        lost_patience_frames: int = 45,
+        vo_weight: float = 0.7,
+    ) -> None:
+        self.camera = camera
+        self.use_images = use_images
+        self.frame_rate_hz = frame_rate_hz
+        self.gate_m = gate_m
+        self.max_gate_m = max_gate_m
+        self.iou_gate = iou_gate
+        self.min_hits = min_hits
+        self.max_tentative_misses = max_tentative_misses
+        self.min_separation_m = min_separation_m
+        self.position_window = position_window
+        self.refine_boxes = refine_boxes
+        self.offset_smoothing = offset_smoothing
+        self.size_smoothing = size_smoothing
+        self.border_blend = border_blend
+        self.fill_missing = fill_missing
+        self.max_fill_frames = max_fill_frames
+        self.min_detection_ratio = min_detection_ratio
+        self.border_margin_px = border_margin_px
+        self.relocalize_sigma_m = relocalize_sigma_m
+        self.relocalize_tol_m = relocalize_tol_m
+        self.lost_patience_frames = lost_patience_frames
+        self.vo_weight = vo_weight
+        self.map = PlantMap()
+        self.T_field_robot = Pose2D.identity()
+        self.sigma_m = 0.0
+        self.frame = 0
+        self._next_id = 1
+        self._velocity = Pose2D.identity()  # per-second body motion (x, y, yaw rates)
+        self._t_prev: float | None = None
+        self._prev_odom: Odometry | None = None
+        self._vo: ImageEgoMotion | None = None
+        self._lost_frames = 0
+        self._blind_frames = 0
+        self._residual_m = 0.0
+        self._median_cache: tuple[int, NDArray[np.float64]] | None = None
+        self.last_pose = PoseEstimate(self.T_field_robot, 0.0, 0, "init", False)
+
+    # ------------------------------------------------------------------ geometry
+    def _camera_for(self, width: int, height: int) -> Camera:
+        if self.camera is None:
+            self.camera = Camera.nadir(height_m=1.5, width_px=width, height_px=height, fx_px=1280.0)
+            log.info("fieldmap: no camera given; assuming a downward camera at 1.5 m, fx 1280 px")
+        return self.camera
+
+    # ------------------------------------------------------------------ prediction
+    def _predict(self, image: NDArray[np.uint8] | None, odometry: Odometry | None, dt_s: float,
+                 det_xyxy: NDArray[np.float64]) -> tuple[Pose2D, str, float]:
+        """Predicted ``T_prev_curr``, its source, and the uncertainty it adds (m)."""
+        vo = EgoMotion.failed("no image", "image")
+        if image is not None and self.use_images and self.camera is not None:
+            if self._vo is None:
+                self._vo = ImageEgoMotion(self.camera)
+            vo = self._vo.update(image, exclude_xyxy=det_xyxy)
+        od = odometry_delta(self._prev_odom, odometry)
+        if odometry is not None:
+            self._prev_odom = odometry
+        if vo.ok and od.ok:
+            w = self.vo_weight
+            a, b = vo.T_prev_curr, od.T_prev_curr
+            delta = Pose2D(w * a.x_m + (1 - w) * b.x_m, w * a.y_m + (1 - w) * b.y_m,
+                           w * a.yaw_rad + (1 - w) * b.yaw_rad)
+            return delta, "image+odometry", 0.001 + 0.01 * math.hypot(delta.x_m, delta.y_m)
+        if vo.ok:
+            d = vo.T_prev_curr
+            return d, "image", 0.001 + 0.02 * math.hypot(d.x_m, d.y_m)
+        if od.ok:
+            d = od.T_prev_curr
+            return d, "odometry", 0.001 + 0.03 * math.hypot(d.x_m, d.y_m)
+        v = self._velocity
+        if self._blind_frames > 15:  # long without any evidence: do not extrapolate a stale velocity
+            v = Pose2D(v.x_m * 0.9, v.y_m * 0.9, v.yaw_rad * 0.9)
+            self._velocity = v
+        d = Pose2D(v.x_m * dt_s, v.y_m * dt_s, v.yaw_rad * dt_s)
+        return d, "constant-velocity", 0.004 + 0.1 * math.hypot(d.x_m, d.y_m)
+
+    # ------------------------------------------------------------------ main step
+    def update(
+        self,
+        detections: Detections,
+        image: NDArray[np.uint8] | None = None,
+        odometry: Odometry | None = None,
+        t_s: float | None = None,
+    ) -> Tracks:
+        """Track one frame; see :class:`rowsight.track.base.Tracker`."""
+        self.frame += 1
+        frame = self.frame
+        if image is not None:
+            H, W = image.shape[:2]
+        elif self.camera is not None:
+            W, H = self.camera.intrinsics.size
+        else:
+            W, H = 810, 1080
+        cam = self._camera_for(W, H)
+        t = float(t_s) if t_s is not None else (frame - 1) / self.frame_rate_hz
+        dt = (t - self._t_prev) if self._t_prev is not None else 1.0 / self.frame_rate_hz
+        dt = dt if dt > 0 else 1.0 / self.frame_rate_hz
+        self._t_prev = t
+
+        delta, source, sigma_add = self._predict(image, odometry, dt, detections.xyxy)
+        T_prev = self.T_field_robot
+        T_pred = T_prev @ delta if frame > 1 else T_prev
+        sigma = self.sigma_m + sigma_add if frame > 1 else 0.0
+
+        xyxy = detections.xyxy
+        n_det = len(xyxy)
+        centers = np.column_stack([(xyxy[:, 0] + xyxy[:, 2]) * 0.5, (xyxy[:, 1] + xyxy[:, 3]) * 0.5])
+        g_robot = cam.pixel_to_ground(centers) if n_det else np.zeros((0, 2))
+        valid_g = np.isfinite(g_robot).all(axis=1)
+        sizes = np.column_stack([xyxy[:, 2] - xyxy[:, 0], xyxy[:, 3] - xyxy[:, 1]])
+        # a box is cut by the border when it reaches within the margin (widened for noisy detectors), or
+        # when it is near the border and much smaller than a typical plant along the border's normal
+        margin = max(self.border_margin_px, self._residual_m / cam.metres_per_pixel())
+        edges = _border_flags(xyxy, W, H, margin)
+        if n_det and self.map.n:
+            med = self._median_size()
+            near = _border_flags(xyxy, W, H, 3.0 * margin)
+            small_x, small_y = sizes[:, 0] < 0.7 * med[0], sizes[:, 1] < 0.7 * med[1]
+            edges = edges | (near & np.column_stack([small_x, small_y, small_x, small_y]))
+        clipped = edges.any(axis=1) if n_det else np.zeros(0, bool)
+        full = ~clipped & valid_g
+
+        m = self.map
+        rows = np.flatnonzero(m.alive[: m.n])
+        # ---- relocalise when the pose is too uncertain for local matching
+        lost = False
+        if sigma > self.relocalize_sigma_m and m.n and full.sum() >= 2:
+            conf = rows[m.ids[rows] >= 0]
+            if len(conf):
+                rel = relocalize(g_robot[full], m.xy_field_m[conf], T_pred,
+                                 search_radius_m=min(3.0 * sigma + 0.1, 5.0), tol_m=self.relocalize_tol_m,
+                                 yaw_offsets_rad=(0.0, -0.03, 0.03, -0.07, 0.07))
+                if rel.ok:
+                    T_pred, sigma = rel.T_field_robot, 0.01
+                    source += "+relocalized"
+                elif rel.reason != "no map nearby":
+                    lost = True
+        base_gate = max(self.gate_m, 3.0 * self._residual_m)
+        gate = min(base_gate + 2.0 * sigma, self.max_gate_m)
+
+        # ---- candidates: live map plants predicted near the view
+        pred_px = np.zeros((0, 2))
+        cand = np.zeros(0, dtype=np.int64)
+        if len(rows):
+            fp_r = math.hypot(W, H) * cam.metres_per_pixel()
+            near = rows[np.linalg.norm(m.xy_field_m[rows] - [T_pred.x_m, T_pred.y_m], axis=1) < fp_r + 0.3]
+            cand = near[np.isfinite(m.xy_field_m[near]).all(axis=1)]
+
+        def project(T: Pose2D, r: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            pr = T.inverse().apply(m.xy_field_m[r]) if len(r) else np.zeros((0, 2))
+            return pr, cam.ground_to_pixel(pr) if len(r) else np.zeros((0, 2))
+
+        det_to_row = np.full(n_det, -1, dtype=np.int64)
+        T_corr = T_pred
+        n_reg = 0
+        mpp = cam.metres_per_pixel()
+        if len(cand) and n_det:
+            for _ in range(2):  # associate, correct the pose, associate again with the corrected pose
+                _, cand_px = project(T_corr, cand)
+                pred = self._predicted_boxes(cand, cand_px)
+                sw = np.where(m.n_size[cand] >= 3, 0.25, 0.0)
+                cost = _box_cost(xyxy, edges, pred, sw) * mpp
+                cost[~valid_g] = np.inf
+                # confirmed plants are preferred over tentatives at equal cost
+                cost = cost + np.where(m.ids[cand] >= 0, 0.0, 0.25 * self.gate_m)[None, :]
+                a = assign(cost, max_cost=gate)
+                match_cost = cost[a.rows, a.cols]
+                det_to_row[:] = -1
+                det_to_row[a.rows] = cand[a.cols]
+                mr = cand[a.cols]
+                ok = full[a.rows] & (m.n_pos[mr] >= 1) & ((m.ids[mr] >= 0) | (m.hits[mr] >= 2))
+                src_pts = g_robot[a.rows[ok]]
+                dst_pts = m.xy_field_m[mr[ok]]
+                n_reg = len(src_pts)
+                if n_reg == 0:
+                    break
+                w = np.minimum(m.n_pos[mr[ok]], self.position_window).astype(np.float64) + 1.0
+                T_before = T_corr
+                if n_reg >= 3:
+                    T_corr = fit_rigid_2d(src_pts, dst_pts, w)
+                else:  # one or two plants: fit the translation, keep the predicted heading
+                    T_corr = _translate_fit(T_pred, src_pts, dst_pts, w)
+                moved = math.hypot(T_corr.x_m - T_before.x_m, T_corr.y_m - T_before.y_m)
+                if moved + abs(T_corr.yaw_rad - T_before.yaw_rad) * 0.6 < 0.2 * self.gate_m:
+                    break  # the association cannot change: skip the second pass
+                gate = min(base_gate + 2.0 * (0.005 if n_reg >= 3 else 0.02), self.max_gate_m)
+        cand_r, cand_px = project(T_corr, cand)
+        pred_boxes = self._predicted_boxes(cand, cand_px)
+        vis = _visible_fraction(pred_boxes, clip_boxes(pred_boxes, W, H))
+        # plants known only from partial views have uncertain centres: a full view nearby takes them over
+        soft = np.flatnonzero((m.n_pos[cand] == 0) & ~np.isin(cand, det_to_row))
+        free = np.flatnonzero((det_to_row < 0) & full)
+        if len(soft) and len(free):
+            dist = np.linalg.norm(g_robot[free][:, None, :] - cand_r[soft][None, :, :], axis=2)
+            a = assign(dist, max_cost=self.max_gate_m)
+            det_to_row[free[a.rows]] = cand[soft[a.cols]]
+
+        # ---- pose bookkeeping
+        if n_reg >= 3:
+            sigma = 0.005
+        elif n_reg > 0:
+            sigma = min(sigma, 0.02)
+        self._blind_frames = 0 if n_reg or source.startswith(("image", "odometry")) else self._blind_frames + 1
+        if frame > 1 and (n_reg > 0 or source != "constant-velocity"):
+            meas = T_prev.inverse() @ T_corr
+            self._velocity = Pose2D(meas.x_m / dt, meas.y_m / dt, meas.yaw_rad / dt)
+        self.T_field_robot = T_corr
+        self.sigma_m = sigma
+        if n_reg >= 3:  # track the typical association residual: noisy detectors widen the gate
+            self._residual_m += 0.05 * (float(np.median(match_cost)) - self._residual_m)
+        self._lost_frames = self._lost_frames + 1 if lost else 0
+        trusted = n_reg >= 2 or (n_reg >= 1 and sigma < 0.03) or (frame == 1)
+
+        # ---- update matched plants
+        g_field = T_corr.apply(g_robot) if n_det else np.zeros((0, 2))
+        matched_rows = det_to_row[det_to_row >= 0]
+        upd_rows: list[int] = []
+        upd_det: list[int] = []
+        for di in np.flatnonzero(det_to_row >= 0):
+            r = det_to_row[di]
+            if full[di]:
+                k = min(m.n_pos[r], self.position_window - 1) + 1
+                m.xy_field_m[r] += (g_field[di] - m.xy_field_m[r]) / k
+                m.n_pos[r] += 1
+                ks = min(m.n_size[r] + 1, max(1, round(1.0 / self.size_smoothing)))
+                if m.n_size[r] == 0:
+                    m.size_px[r] = sizes[di]
+                else:
+                    m.size_px[r] += (sizes[di] - m.size_px[r]) / ks
+                m.n_size[r] += 1
+                upd_rows.append(r)
+                upd_det.append(di)
+            elif m.n_pos[r] == 0:  # only partial views so far: re-infer the centre from the visible edges
+                m.xy_field_m[r] = T_corr.apply(self._inferred_ground(cam, xyxy[di], edges[di], m.size_px[r]))[0]
+            m.hits[r] += 1
+            m.misses[r] = 0
+            m.filled[r] = 0
+            m.last_frame[r] = frame
+
+        if upd_rows:
+            ur, ud = np.asarray(upd_rows), np.asarray(upd_det)
+            proj = cam.ground_to_pixel(T_corr.inverse().apply(m.xy_field_m[ur]))
+            m.offset_px[ur] += self.offset_smoothing * (centers[ud] - proj - m.offset_px[ur])
+        unobserved = rows[m.last_frame[rows] != frame]
+        m.offset_px[unobserved] *= 1.0 - self.offset_smoothing * 0.5
+
+        # ---- misses, in-view counts, tentative deaths
+        in_view = cand[vis >= 0.6] if trusted else np.zeros(0, np.int64)
+        missed = in_view[~np.isin(in_view, matched_rows)]
+        m.in_view[in_view] += 1
+        m.misses[missed] += 1
+        dead = missed[(m.ids[missed] < 0) & (m.misses[missed] > self.max_tentative_misses)]
+        m.alive[dead] = False
+        # tentatives not seen for a long while (left the view before confirmation) are dropped too
+        stale = rows[(m.ids[rows] < 0) & (frame - m.last_frame[rows] > 2 * self.max_tentative_misses + 2)]
+        m.alive[stale] = False
+
+        # ---- new candidates from unmatched detections
+        for di in np.flatnonzero((det_to_row < 0) & valid_g):
+            if full[di]:
+                xy = g_field[di]
+                size = sizes[di]
+            else:
+                med = self._median_size()
+                xy = T_corr.apply(self._inferred_ground(cam, xyxy[di], edges[di], med))[0]
+                size = med
+            live = np.flatnonzero(m.alive[: m.n])
+            if len(live):
+                dmin = np.linalg.norm(m.xy_field_m[live] - xy, axis=1)
+                close = dmin < self.min_separation_m
+                if close.any():
+                    continue  # a fragment or duplicate of a known plant: never a new one
+            r = m.add(xy, size, frame, position_known=bool(full[di]))
+            det_to_row[di] = r
+
+        # ---- confirm candidates that have been seen enough
+        withhold = lost and self._lost_frames <= self.lost_patience_frames
+        if not withhold:
+            live = np.flatnonzero(m.alive[: m.n])
+            ready = live[(m.ids[live] < 0) & (m.hits[live] >= self.min_hits) & (m.last_frame[live] == frame)]
+            for r in ready:
+                m.ids[r] = self._next_id
+                self._next_id += 1
+
+        if m.n > 64 and (~m.alive[: m.n]).sum() > m.n // 4:
+            # compaction renumbers rows: remap this frame's det → row links first
+            old_rows = np.flatnonzero(m.alive[: m.n])
+            remap = np.full(m.n, -1, dtype=np.int64)
+            remap[old_rows] = np.arange(len(old_rows))
+            det_to_row = np.where(det_to_row >= 0, remap[np.maximum(det_to_row, 0)], -1)
+            m.compact()
+
+        self.last_pose = PoseEstimate(T_corr, sigma, n_reg, source, lost)
+        return self._report(cam, det_to_row, detections, full, W, H, T_corr, trusted)
+
+    # ------------------------------------------------------------------ output
+    def _report(self, cam: Camera, det_to_row: NDArray[np.int64], detections: Detections,
+                full: NDArray[np.bool_], W: int, H: int, T: Pose2D, trusted: bool) -> Tracks:
+        m = self.map
+        frame = self.frame
+        di = np.flatnonzero(det_to_row >= 0)
+        rows = det_to_row[di]
+        keep = m.ids[rows] >= 0
+        di, rows = di[keep], rows[keep]
+        out_rows = list(rows.tolist())
+        out_det = list(di.tolist())
+        if self.fill_missing and trusted:
+            live = np.flatnonzero(m.alive[: m.n])
+            conf = live[(m.ids[live] >= 0) & (m.last_frame[live] != frame) & (m.n_size[live] >= 3)]
+            if len(conf):
+                pr = T.inverse().apply(m.xy_field_m[conf])
+                px = cam.ground_to_pixel(pr)
+                boxes = self._predicted_boxes(conf, px)
+                vis = _visible_fraction(boxes, clip_boxes(boxes, W, H))
+                ratio = m.hits[conf] / np.maximum(m.in_view[conf], 1)
+                ok = ((vis >= 0.6) & (ratio >= self.min_detection_ratio) & (m.filled[conf] < self.max_fill_frames)
+                      & (m.hits[conf] >= self.min_hits + 1))
+                for r in conf[ok]:
+                    m.filled[r] += 1
+                    out_rows.append(int(r))
+                    out_det.append(-1)
+        if not out_rows:
+            return Tracks.empty()
+        r_arr = np.asarray(out_rows, dtype=np.int64)
+        d_arr = np.asarray(out_det, dtype=np.int64)
+        xy = m.xy_field_m[r_arr]
+        px = cam.ground_to_pixel(T.inverse().apply(xy))
+        boxes = self._predicted_boxes(r_arr, px)
+        use_det = d_arr >= 0
+        if not self.refine_boxes:
+            refine = np.zeros(len(r_arr), dtype=bool)
+        else:
+            refine = m.n_size[r_arr] >= 3
+        det_boxes = detections.xyxy[np.maximum(d_arr, 0)]
+        final = clip_boxes(np.where((use_det & ~refine)[:, None], det_boxes, boxes), W, H)
+        # at the image border the map's box and the detection's partial box are averaged
+        at_border = use_det & refine & touches_border(det_boxes, W, H, self.border_margin_px)
+        final[at_border] = (1 - self.border_blend) * final[at_border] + self.border_blend * det_boxes[at_border]
+        nonempty = (final[:, 2] - final[:, 0] >= 1.0) & (final[:, 3] - final[:, 1] >= 1.0)
+        scores = np.where(use_det, detections.scores[np.maximum(d_arr, 0)], 0.5)
+        radius = 0.25 * (m.size_px[r_arr, 0] + m.size_px[r_arr, 1]) * cam.metres_per_pixel()
+        sel = nonempty
+        return Tracks(
+            ids=m.ids[r_arr][sel],
+            xyxy=final[sel],
+            scores=scores[sel],
+            det_index=d_arr[sel],
+            xy_field_m=xy[sel],
+            data={"radius_m": radius[sel], "hits": m.hits[r_arr][sel], "filled": (~use_det)[sel]},
+        )
+
+    # ------------------------------------------------------------------ helpers
+    def _median_size(self) -> NDArray[np.float64]:
+        """Median box size of the plants with a known size (recomputed every 16 frames)."""
+        if self._median_cache is None or self.frame - self._median_cache[0] >= 16:
+            m = self.map
+            known = m.n_size[: m.n] > 0
+            med = np.median(m.size_px[: m.n][known], axis=0) if known.any() else np.array([100.0, 100.0])
+            self._median_cache = (self.frame, med)
+        return self._median_cache[1]
+
+    def _predicted_boxes(self, rows: NDArray[np.int64], px: NDArray[np.float64]) -> NDArray[np.float64]:
+        px = px + self.map.offset_px[rows]
+        size = self.map.size_px[rows].copy()
+        unknown = ~np.isfinite(size).all(axis=1)
+        if unknown.any():
+            size[unknown] = self._median_size()
+        half = size * 0.5
+        return np.column_stack([px - half, px + half]) if len(rows) else np.zeros((0, 4))
+
+    @staticmethod
+    def _inferred_ground(cam: Camera, box: NDArray[np.float64], edges: NDArray[np.bool_],
+                         size_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Ground point of a clipped box's plant, from its unclipped edges and the expected size."""
+        x1, y1, x2, y2 = box
+        left, top, right, bottom = (bool(e) for e in edges)
+        w, h = float(size_px[0]), float(size_px[1])
+        cu, cv = (x1 + x2) / 2, (y1 + y2) / 2
+        if left and not right:
+            cu = x2 - w / 2
+        elif right and not left:
+            cu = x1 + w / 2
+        if top and not bottom:
+            cv = y2 - h / 2
+        elif bottom and not top:
+            cv = y1 + h / 2
+        return cam.pixel_to_ground([[cu, cv]])
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume this tracker in the same field frame (JSON-serialisable)."""
+        return {
+            "version": 1,
+            "frame": self.frame,
+            "next_id": self._next_id,
+            "pose": list(self.T_field_robot.as_tuple()),
+            "sigma_m": self.sigma_m,
+            "velocity": list(self._velocity.as_tuple()),
+            "map": self.map.state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any], resume_sigma_m: float = 0.15) -> None:
+        """Resume from :meth:`state_dict`. The pose becomes uncertain (*resume_sigma_m*): the robot may
+        have moved while the process was down, so the first frames re-localise against the map."""
+        self.frame = int(state["frame"])
+        self._next_id = int(state["next_id"])
+        self.T_field_robot = Pose2D(*state["pose"])
+        self.sigma_m = max(float(state.get("sigma_m", 0.0)), resume_sigma_m)
+        self._velocity = Pose2D.identity()
+        self.map = PlantMap.from_state(state["map"])
+        self._t_prev = None
+        self._prev_odom = None
+        if self._vo is not None:
+            self._vo.reset()
+
+
+def _translate_fit(base: Pose2D, src_robot: NDArray[np.float64], dst_field: NDArray[np.float64],
+                   w: NDArray[np.float64]) -> Pose2D:
+    """Keep *base*'s heading; choose the translation that best maps *src_robot* onto *dst_field*."""
+    rot = Pose2D(0.0, 0.0, base.yaw_rad).apply(src_robot)
+    t = ((dst_field - rot) * w[:, None]).sum(axis=0) / w.sum()
+    return Pose2D(float(t[0]), float(t[1]), base.yaw_rad)
+
+
+def _border_flags(xyxy: NDArray[np.float64], W: int, H: int, margin: float) -> NDArray[np.bool_]:
+    """``(N, 4)`` bool: the box touches the left, top, right, bottom image edge."""
+    return np.column_stack([xyxy[:, 0] <= margin, xyxy[:, 1] <= margin,
+                            xyxy[:, 2] >= W - margin, xyxy[:, 3] >= H - margin])
+
+
+def _box_cost(det: NDArray[np.float64], edges: NDArray[np.bool_], pred: NDArray[np.float64],
+              size_weight: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(K, M)`` pixel distance between detections and predicted (unclipped) plant boxes.
+
+    Per axis: an unclipped detection compares centre and (half-weighted) size; a detection cut by one
+    image edge compares only its inner edge; a thin slice cut on the other axis compares only its centre
+    along this axis (a chord of a round plant is narrower than the plant).
+
+    Args:
+        det: ``(K, 4)`` detection boxes.
+        edges: ``(K, 4)`` border flags of the detections (see :func:`_border_flags`).
+        pred: ``(M, 4)`` predicted full boxes.
+        size_weight: ``(M,)`` weight of the size difference (0 while a plant's size is not known yet).
+    """
+    K, M = len(det), len(pred)
+    if K == 0 or M == 0:
+        return np.zeros((K, M))
+    total = np.zeros((K, M))
+    for ax in (0, 1):
+        lo, hi = ax, ax + 2
+        o_lo, o_hi = 1 - ax, 3 - ax  # the other axis
+        d_lo, d_hi = det[:, lo][:, None], det[:, hi][:, None]
+        p_lo, p_hi = pred[:, lo][None, :], pred[:, hi][None, :]
+        cut_lo, cut_hi = edges[:, lo][:, None], edges[:, hi][:, None]
+        centre = np.abs((d_lo + d_hi) - (p_lo + p_hi)) * 0.5
+        size = np.abs((d_hi - d_lo) - (p_hi - p_lo))
+        # a slice cut on the other axis: its extent along this axis is a chord
+        other_cut = (edges[:, o_lo] | edges[:, o_hi])[:, None]
+        other_vis = (det[:, o_hi] - det[:, o_lo])[:, None]
+        other_full = (pred[:, o_hi] - pred[:, o_lo])[None, :]
+        chord = other_cut & (other_vis < 0.5 * other_full)
+        d = np.where(chord, centre, centre + size_weight[None, :] * size)
+        d = np.where(cut_lo & ~cut_hi, np.abs(d_hi - p_hi), d)
+        d = np.where(cut_hi & ~cut_lo, np.abs(d_lo - p_lo), d)
+        d = np.where(cut_lo & cut_hi, 0.0, d)
+        total += d
+    return total
+
+
+def _visible_fraction(boxes: NDArray[np.float64], clipped: NDArray[np.float64]) -> NDArray[np.float64]:
+    full = np.clip(boxes[:, 2] - boxes[:, 0], 0, None) * np.clip(boxes[:, 3] - boxes[:, 1], 0, None)
+    vis = np.clip(clipped[:, 2] - clipped[:, 0], 0, None) * np.clip(clipped[:, 3] - clipped[:, 1], 0, None)
+    return np.where(full > 0, vis / np.maximum(full, 1e-9), 0.0)
+
+
+TRACKERS.register("fieldmap", config=FieldMapTrackerConfig)(FieldMapTracker)

@@ -1,0 +1,90 @@
+"""Drawing helpers: annotate images with detections and tracks (returns new images)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from rowsight.core.detections import Detections
+from rowsight.core.tracks import Tracks
+
+GREEN = (60, 220, 60)
+RED = (40, 40, 230)
+YELLOW = (0, 220, 255)
+WHITE = (255, 255, 255)
+BLACK = (0, 0, 0)
+CYAN = (230, 200, 40)
+
+
+def id_color(track_id: int) -> tuple[int, int, int]:
+    """A stable, well-separated BGR colour for an id (golden-ratio hue walk)."""
+    hue = int((track_id * 0.618033988749895 % 1.0) * 179)
+    hsv = np.uint8([[[hue, 200, 255]]])
+    b, g, r = cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)[0, 0]
+    return (int(b), int(g), int(r))
+
+
+def put_label(img: NDArray[np.uint8], text: str, org: tuple[int, int], color: tuple[int, int, int],
+              scale: float = 0.6) -> None:
+    """Text with a dark background box at *org* (top-left), drawn in place on *img*."""
+    (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    x, y = int(org[0]), int(org[1])
+    y = max(y, h + 2)
+    cv2.rectangle(img, (x, y - h - 3), (x + w + 4, y + base - 1), BLACK, -1)
+    cv2.putText(img, text, (x + 2, y - 1), cv2.FONT_HERSHEY_SIMPLEX, scale, color, 1, cv2.LINE_AA)
+
+
+def draw_mask(image: NDArray[np.uint8], mask: NDArray[np.bool_], color: tuple[int, int, int] = GREEN,
+              alpha: float = 0.35) -> NDArray[np.uint8]:
+    """Blend *color* over the pixels of *mask* ``(H, W)``; returns a new image."""
+    out = image.copy()
+    if mask.any():
+        tint = np.empty_like(out)
+        tint[:] = color
+        blended = cv2.addWeighted(out, 1.0 - alpha, tint, alpha, 0.0)
+        out[mask] = blended[mask]
+    return out
+
+
+def draw_detections(image: NDArray[np.uint8], detections: Detections, color: tuple[int, int, int] = GREEN,
+                    show_scores: bool = False) -> NDArray[np.uint8]:
+    """Boxes (and masks if present) of *detections* on a copy of *image*."""
+    out = draw_mask(image, detections.union_mask()) if detections.masks is not None and len(detections) else image.copy()
+    for i, (x1, y1, x2, y2) in enumerate(detections.xyxy.astype(int)):
+        cv2.rectangle(out, (x1, y1), (x2, y2), color, 2)
+        if show_scores:
+            put_label(out, f"{detections.scores[i]:.2f}", (x1, y1), color, 0.5)
+    return out
+
+
+def draw_tracks(image: NDArray[np.uint8], tracks: Tracks, treated: set[int] | None = None) -> NDArray[np.uint8]:
+    """Boxes coloured by id with id labels; ids in *treated* get a filled marker. Predicted boxes dashed."""
+    out = image.copy()
+    for i, tid in enumerate(tracks.ids.tolist()):
+        x1, y1, x2, y2 = (int(v) for v in tracks.xyxy[i])
+        color = id_color(tid)
+        predicted = tracks.det_index[i] < 0
+        if predicted:
+            for k in range(x1, x2, 12):
+                cv2.line(out, (k, y1), (min(k + 6, x2), y1), color, 2)
+                cv2.line(out, (k, y2), (min(k + 6, x2), y2), color, 2)
+            for k in range(y1, y2, 12):
+                cv2.line(out, (x1, k), (x1, min(k + 6, y2)), color, 2)
+                cv2.line(out, (x2, k), (x2, min(k + 6, y2)), color, 2)
+        else:
+            cv2.rectangle(out, (x1, y1), (x2, y2), color, 2)
+        label = f"#{tid}"
+        if treated is not None and tid in treated:
+            cv2.circle(out, ((x1 + x2) // 2, (y1 + y2) // 2), 7, CYAN, -1)
+            label += " sprayed"
+        put_label(out, label, (x1, y1), color, 0.55)
+    return out
+
+
+def draw_hud(image: NDArray[np.uint8], lines: list[str]) -> NDArray[np.uint8]:
+    """Status lines in the top-left corner, drawn on a copy."""
+    out = image.copy()
+    for k, text in enumerate(lines):
+        put_label(out, text, (8, 24 + 24 * k), WHITE, 0.6)
+    return out
