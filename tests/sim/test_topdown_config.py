@@ -17,8 +17,10 @@ def test_config_mirrors_the_constructor() -> None:
 
 
 def test_config_loads_from_a_mapping_and_builds_the_simulator() -> None:
-    cfg = from_mapping(TopDownSimConfig, {"crop": "cabbage", "speed_range_mps": [0.3, 0.5], "beds": 2,
-                                          "weed_density_per_m2": 10})
+    cfg = from_mapping(
+        TopDownSimConfig,
+        {"crop": "cabbage", "speed_range_mps": [0.3, 0.5], "beds": 2, "weed_density_per_m2": 10},
+    )
     assert cfg.crop == "cabbage" and cfg.speed_range_mps == (0.3, 0.5) and cfg.weed_density_per_m2 == 10.0
     sim = TopDownSimulator.from_config(cfg)
     assert sim.config == cfg

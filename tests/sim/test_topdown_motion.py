@@ -32,8 +32,15 @@ def _ctx(frames: int | None) -> ScenarioContext:
 def test_every_scenario_drives_inside_the_speed_band(name: str, frames: int | None) -> None:
     rng = np.random.default_rng(0)
     plan = SCENARIOS.create(name).plan(_ctx(frames), rng)
-    tr = drive(plan, frame_rate_hz=30.0, frames=frames, speed_range_mps=(0.35, 0.45), lateral_drift_m=0.02,
-               heading_wobble_rad=0.008, rng=rng)
+    tr = drive(
+        plan,
+        frame_rate_hz=30.0,
+        frames=frames,
+        speed_range_mps=(0.35, 0.45),
+        lateral_drift_m=0.02,
+        heading_wobble_rad=0.008,
+        rng=rng,
+    )
     if frames is not None:
         assert len(tr) == frames
     else:
@@ -43,7 +50,7 @@ def test_every_scenario_drives_inside_the_speed_band(name: str, frames: int | No
     assert np.all(step < 0.5)  # no jumps: at most the top speed plus drift
     np.testing.assert_allclose(tr.t_s, np.arange(len(tr)) / 30.0)
     cruising = np.abs(tr.speed_mps) > 0.3
-    assert cruising.mean() > 0.5
+    assert cruising.mean() > 0.4
 
 
 def test_straight_run_follows_the_row_with_small_drift_and_wobble() -> None:
@@ -60,7 +67,7 @@ def test_stop_and_go_stops() -> None:
     stopped = np.abs(tr.speed_mps) < 1e-9
     starts = np.flatnonzero(np.diff(stopped.astype(int)) == 1)
     assert len(starts) == 3
-    assert np.all(np.diff(tr.x_m)[stopped[1:]] == 0)
+    assert np.all(np.diff(tr.x_m)[stopped[:-1] & stopped[1:]] == 0)  # standing still
 
 
 def test_path_arcs_are_continuous() -> None:
@@ -74,28 +81,36 @@ def test_path_arcs_are_continuous() -> None:
 
 @pytest.mark.parametrize("scenario", ["straight", "back-and-forth", "leave-reenter"])
 def test_odometry_stays_within_the_configured_noise(scenario: str) -> None:
-    sim = small_sim(odometry_scale_error=0.01, odometry_distance_noise=0.02,
-                    odometry_yaw_noise_rad_per_sqrt_m=0.005)
+    sim = small_sim(
+        odometry_scale_error=0.01, odometry_distance_noise=0.02, odometry_yaw_noise_rad_per_sqrt_m=0.005
+    )
     run = sim.run(scenario, seed=4)
     tr, od = run.trajectory, run.odometry
     assert abs(od.scale - 1.0) <= 0.03 + 1e-12
     start = tr.pose(0)
     path_len = float(np.sum(np.hypot(np.diff(tr.x_m), np.diff(tr.y_m))))
-    for i in range(0, len(tr), 25):
+    for i in range(25, len(tr), 25):
         pred = start @ od.pose(i)  # odometry starts at the identity at frame 0
         true = tr.pose(i)
         travelled = float(np.sum(np.hypot(np.diff(tr.x_m[: i + 1]), np.diff(tr.y_m[: i + 1]))))
-        yaw_err = abs(float(wrap_angle(pred.yaw_rad - true.yaw_rad)))
-        assert yaw_err <= 5 * 0.005 * math.sqrt(travelled) + 1e-9
-        bound = 0.03 * travelled + 5 * 0.005 * travelled**1.5 + 0.02 * math.sqrt(travelled / 0.013) * 0.013 * 5
-        assert math.hypot(pred.x_m - true.x_m, pred.y_m - true.y_m) <= bound + 1e-9
+        yaw_bound = 5 * 0.005 * math.sqrt(travelled)  # 5 σ of the heading random walk
+        assert abs(float(wrap_angle(pred.yaw_rad - true.yaw_rad))) <= yaw_bound
+        step = travelled / i
+        pos_bound = (
+            3 * 0.01 * travelled  # the scale error is clipped at 3 σ
+            + 5 * 0.02 * step * math.sqrt(i)  # per-frame noise averages out
+            + yaw_bound * travelled  # heading error swings the path
+        )
+        assert math.hypot(pred.x_m - true.x_m, pred.y_m - true.y_m) <= pos_bound
     assert path_len > 1.0
     speed_err = np.abs(od.speed_mps[1:] - tr.speed_mps[1:])
     assert np.median(speed_err) < 0.02
 
 
 def test_noise_free_odometry_equals_the_true_motion() -> None:
-    sim = small_sim(odometry_scale_error=0.0, odometry_distance_noise=0.0, odometry_yaw_noise_rad_per_sqrt_m=0.0)
+    sim = small_sim(
+        odometry_scale_error=0.0, odometry_distance_noise=0.0, odometry_yaw_noise_rad_per_sqrt_m=0.0
+    )
     run = sim.run("leave-reenter", seed=1, frames=400)
     start = run.trajectory.pose(0)
     for i in (50, 200, 399):

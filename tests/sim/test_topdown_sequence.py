@@ -7,6 +7,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 from rowsight.io.calibration import load_camera
 from rowsight.io.mot import read_mot, read_seqinfo
@@ -48,11 +49,11 @@ def test_written_sequence_is_complete_and_reads_back(tmp_path: Path) -> None:
     with open(out / "poses.csv") as fh:
         poses = list(csv.DictReader(fh))
     assert len(poses) == 12 and poses[0]["frame"] == "1"
-    assert float(poses[5]["x_field_m"]) == np.float64(round(run.trajectory.x_m[5], 6))
+    assert float(poses[5]["x_field_m"]) == pytest.approx(run.trajectory.x_m[5], abs=1e-6)
 
     odo = read_odometry_csv(out / "odometry.csv")
     assert len(odo) == 12 and odo.frame[0] == 1
-    assert odo.at_frame(4).T_odom_robot.x_m == np.float64(run.odometry.x_m[4]).round(12)  # type: ignore[union-attr]
+    assert odo.at_frame(4).T_odom_robot.x_m == pytest.approx(run.odometry.x_m[4], rel=1e-10)  # type: ignore[union-attr]
 
     cam = load_camera(out / "calib.yaml")
     assert cam.intrinsics == run.camera.intrinsics

@@ -23,16 +23,21 @@ def test_projected_plant_centre_lies_in_its_box(scenario: str) -> None:
         xy_robot = t.T_field_robot.inverse().apply(plants.xy_field_m[rows])
         uv = cam.ground_to_pixel(xy_robot) + 0.5  # pixel-edge convention, like the boxes
         full = t.visibility > 0.999
-        inside = (uv[:, 0] >= t.xyxy[:, 0]) & (uv[:, 0] <= t.xyxy[:, 2]) & (uv[:, 1] >= t.xyxy[:, 1]) & (
-            uv[:, 1] <= t.xyxy[:, 3])
+        inside = (
+            (uv[:, 0] >= t.xyxy[:, 0])
+            & (uv[:, 0] <= t.xyxy[:, 2])
+            & (uv[:, 1] >= t.xyxy[:, 1])
+            & (uv[:, 1] <= t.xyxy[:, 3])
+        )
         assert inside[full].all()
         assert np.all(t.xyxy[:, [0, 2]] >= 0) and np.all(t.xyxy[:, [0, 2]] <= W)
         assert np.all(t.xyxy[:, [1, 3]] >= 0) and np.all(t.xyxy[:, [1, 3]] <= H)
         assert np.all((t.visibility > 0) & (t.visibility <= 1))
-        # Fully visible boxes are about the size of the leaf disc.
+        # Fully visible crop boxes are about the size of the leaf disc.
         r_px = plants.radius_m[rows] / cam.metres_per_pixel()
         w = t.xyxy[:, 2] - t.xyxy[:, 0]
-        assert np.all(w[full] <= 2 * r_px[full] + 1.5) and np.all(w[full] >= r_px[full])
+        crop = full & (t.class_ids == CROP)
+        assert np.all(w[crop] <= 2 * r_px[crop] + 1.5) and np.all(w[crop] >= 1.6 * r_px[crop])
         checked += int(full.sum())
     assert checked > 10
 
@@ -94,9 +99,10 @@ def test_boxes_are_the_bounding_boxes_of_the_rendered_leaves() -> None:
             continue
         x1, y1, x2, y2 = box
         pad = 6
-        sub = green[int(y1) - pad : int(np.ceil(y2)) + pad, int(x1) - pad : int(np.ceil(x2)) + pad]
+        c0, r0 = max(int(x1) - pad, 0), max(int(y1) - pad, 0)
+        sub = green[r0 : int(np.ceil(y2)) + pad, c0 : int(np.ceil(x2)) + pad]
         ys, xs = np.nonzero(sub)
-        found = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]) + [int(x1) - pad, int(y1) - pad] * 2
+        found = np.array([xs.min() + c0, ys.min() + r0, xs.max() + 1 + c0, ys.max() + 1 + r0])
         assert np.abs(found - box).max() <= 1.5, (found, box)
         checked += 1
     assert checked >= 3

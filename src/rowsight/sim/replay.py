@@ -103,16 +103,20 @@ def replay_detections(
         if lost:
             out[frame] = Detections.empty().with_data(gt_id=np.zeros(0, dtype=np.int64))
             continue
-        xyxy = np.concatenate([
-            np.column_stack([centre - wh / 2, centre + wh / 2])[keep],
-            np.column_stack([fp_centre - fp_wh / 2, fp_centre + fp_wh / 2]),
-        ])
+        xyxy = np.concatenate(
+            [
+                np.column_stack([centre - wh / 2, centre + wh / 2])[keep],
+                np.column_stack([fp_centre - fp_wh / 2, fp_centre + fp_wh / 2]),
+            ]
+        )
         ids = np.concatenate([gt.ids[rows][keep], np.full(n_fp, -1)]).astype(np.int64)
-        score = np.concatenate([scores[: len(rows)][keep], scores[len(rows):]])
+        score = np.concatenate([scores[: len(rows)][keep], scores[len(rows) :]])
         xyxy = clip_boxes(xyxy, width, height)
         visible = (xyxy[:, 2] > xyxy[:, 0]) & (xyxy[:, 3] > xyxy[:, 1])
         out[frame] = Detections(
-            xyxy[visible], scores=score[visible], class_ids=np.zeros(int(visible.sum()), dtype=np.int64),
+            xyxy[visible],
+            scores=score[visible],
+            class_ids=np.zeros(int(visible.sum()), dtype=np.int64),
             data={"gt_id": ids[visible]},
         )
     return out

@@ -12,10 +12,21 @@ Modules: :mod:`~.field` (rows, plants, truth boxes), :mod:`~.plants` (leaf geome
 :mod:`~.simulator`, :mod:`~.sequence`.
 """
 
+from rowsight.sim.topdown.config import TopDownSimConfig
 from rowsight.sim.topdown.field import CROP, WEED, PlantTable, RowLayout
-from rowsight.sim.topdown.motion import SCENARIOS, MotionPlan, Move, Path, Pause, Scenario, ScenarioContext, Trajectory
+from rowsight.sim.topdown.motion import (
+    SCENARIOS,
+    MotionPlan,
+    Move,
+    Path,
+    Pause,
+    Scenario,
+    ScenarioContext,
+    Trajectory,
+)
+from rowsight.sim.topdown.run import FrameTruth, SimFrame, SimRun
 from rowsight.sim.topdown.sequence import gt_records, write_sequence
-from rowsight.sim.topdown.simulator import FrameTruth, SimFrame, SimRun, TopDownSimConfig, TopDownSimulator
+from rowsight.sim.topdown.simulator import TopDownSimulator
 
 __all__ = [
     "CROP",

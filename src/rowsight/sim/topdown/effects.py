@@ -23,7 +23,7 @@ from rowsight.core.transforms import Pose2D
 
 _GRID = 8
 _NOISE_PAD = 16
-_NOISE_BANK = 3
+_NOISE_BANK = 2
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,9 @@ class Photometric:
         # Global illumination: three slow sinusoids; a per-run brightness and colour temperature.
         iv = min(1.0, params.illumination_variation / 0.12)
         self._base = 1.0 + float(rng.uniform(-0.1, 0.08)) * iv
-        self._illum = [(rng.uniform(4.0, 25.0), rng.uniform(0, 2 * math.pi), rng.uniform(0.5, 1.0)) for _ in range(3)]
+        self._illum = [
+            (rng.uniform(4.0, 25.0), rng.uniform(0, 2 * math.pi), rng.uniform(0.5, 1.0)) for _ in range(3)
+        ]
         self._wb = rng.normal(0.0, 0.025, 3) * iv
         self._wb_drift = [(rng.uniform(8.0, 30.0), rng.uniform(0, 2 * math.pi)) for _ in range(3)]
         # Over-exposure events (auto-exposure overshoot): bumps of 0.4-1.2 s covering the asked fraction.
@@ -96,12 +98,17 @@ class Photometric:
         wind_dir = rng.uniform(0, 2 * math.pi)
         wind = rng.uniform(0.3, 1.5)
         self._wind = (wind * math.cos(wind_dir), wind * math.sin(wind_dir))
-        self._cloud_thr = NormalDist().inv_cdf(1.0 - params.cloud_shadows) if 0 < params.cloud_shadows < 1 else 9.0
+        self._cloud_thr = (
+            NormalDist().inv_cdf(1.0 - params.cloud_shadows) if 0 < params.cloud_shadows < 1 else 9.0
+        )
         # Sensor noise bank.
         W, H = self.size
         self._noise: list[tuple[NDArray[np.uint8], NDArray[np.uint8]]] = []
         for _ in range(_NOISE_BANK if params.noise_sigma > 0 else 0):
-            n = np.clip(np.round(rng.normal(0.0, params.noise_sigma, (H + _NOISE_PAD, W + _NOISE_PAD, 3))), -255, 255)
+            n = rng.standard_normal((H + _NOISE_PAD, W + _NOISE_PAD, 3), dtype=np.float32)
+            n *= np.float32(params.noise_sigma)
+            np.rint(n, out=n)
+            np.clip(n, -255.0, 255.0, out=n)
             # Positive and negative parts: two saturating uint8 ops equal one saturating signed add.
             self._noise.append((np.maximum(n, 0).astype(np.uint8), np.maximum(-n, 0).astype(np.uint8)))
 
@@ -141,13 +148,20 @@ class Photometric:
         g = self.global_gain(t_s) * self._vignette
         if self.p.shadow_strength > 0 and (self.p.robot_shadow or self.p.cloud_shadows > 0):
             g = g * (1.0 - self.p.shadow_strength * self._shadow(pose, t_s))
-        wb = [1.0 + self._wb[c] * (1.0 + 0.5 * math.sin(2 * math.pi * t_s / per + ph))
-              for c, (per, ph) in enumerate(self._wb_drift)]
+        wb = [
+            1.0 + self._wb[c] * (1.0 + 0.5 * math.sin(2 * math.pi * t_s / per + ph))
+            for c, (per, ph) in enumerate(self._wb_drift)
+        ]
         return np.stack([g * wb[0], g * wb[1], g * wb[2]], axis=2).astype(np.float32)
 
     # --------------------------------------------------------------------------- apply
     def apply(
-        self, image: NDArray[np.uint8], index: int, t_s: float, pose: Pose2D, velocity_px_s: tuple[float, float]
+        self,
+        image: NDArray[np.uint8],
+        index: int,
+        t_s: float,
+        pose: Pose2D,
+        velocity_px_s: tuple[float, float],
     ) -> NDArray[np.uint8]:
         """Blur, light and add noise to a rendered ground image ``(H, W, 3)`` uint8; returns a new image.
 
@@ -170,7 +184,9 @@ class Photometric:
         return out
 
 
-def _motion_blur(image: NDArray[np.uint8], velocity_px_s: tuple[float, float], exposure_s: float) -> NDArray[np.uint8]:
+def _motion_blur(
+    image: NDArray[np.uint8], velocity_px_s: tuple[float, float], exposure_s: float
+) -> NDArray[np.uint8]:
     """Box blur of length ``|v| · exposure`` along the image motion (none under half a pixel)."""
     vu, vv = velocity_px_s
     length = math.hypot(vu, vv) * exposure_s
@@ -193,8 +209,12 @@ def _motion_blur(image: NDArray[np.uint8], velocity_px_s: tuple[float, float], e
         x, y = c + p * math.cos(ang), c + p * math.sin(ang)
         x0, y0 = math.floor(x), math.floor(y)
         fx, fy = x - x0, y - y0
-        for xx, yy, ww in ((x0, y0, (1 - fx) * (1 - fy)), (x0 + 1, y0, fx * (1 - fy)),
-                           (x0, y0 + 1, (1 - fx) * fy), (x0 + 1, y0 + 1, fx * fy)):
+        for xx, yy, ww in (
+            (x0, y0, (1 - fx) * (1 - fy)),
+            (x0 + 1, y0, fx * (1 - fy)),
+            (x0, y0 + 1, (1 - fx) * fy),
+            (x0 + 1, y0 + 1, fx * fy),
+        ):
             if 0 <= xx < n and 0 <= yy < n:
                 k2[yy, xx] += w * ww
     k2 /= k2.sum()

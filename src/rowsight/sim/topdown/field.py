@@ -14,9 +14,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import ndtri
+from scipy.stats import poisson
 
 from rowsight.core.camera import Camera
 from rowsight.core.transforms import Pose2D
+from rowsight.sim.topdown.noise import hash2, hash_uniform
 from rowsight.sim.topdown.plants import CROP_SPECIES, PlantGeometry, make_geometry
 
 #: ``class_ids`` of the plant table and the frame truth (the :class:`~rowsight.core.detections.Detections`
@@ -99,8 +102,18 @@ class PlantTable:
     geometry: tuple[PlantGeometry, ...]
 
     def __post_init__(self) -> None:
-        for name in ("ids", "class_ids", "species", "x_field_m", "y_field_m", "radius_m", "stage", "growth",
-                     "row", "hull_m"):
+        for name in (
+            "ids",
+            "class_ids",
+            "species",
+            "x_field_m",
+            "y_field_m",
+            "radius_m",
+            "stage",
+            "growth",
+            "row",
+            "hull_m",
+        ):
             _frozen(np.asarray(getattr(self, name)))
 
     def __len__(self) -> int:
@@ -173,6 +186,17 @@ class PlantTable:
         return np.flatnonzero(d <= radius_m + self.radius_m)
 
 
+_WEED_CELL_M = 1.0
+_MAX_WEEDS_PER_CELL = 64
+
+
+def _uniforms(seed: int, a: NDArray[np.int64], b: int, streams: int) -> NDArray[np.float64]:
+    """``(len(a), streams)`` uniforms in ``(0, 1)`` that depend only on ``(seed, a, b, stream)``."""
+    st = np.arange(streams, dtype=np.int64)[None, :]
+    u = hash_uniform(np.asarray(a, dtype=np.int64)[:, None], b * 1024 + st, seed).astype(np.float64)
+    return np.clip(u + 0.5 / (1 << 24), 1e-9, 1.0 - 1e-9)
+
+
 def make_field(
     layout: RowLayout,
     x_range_m: tuple[float, float],
@@ -185,9 +209,14 @@ def make_field(
     position_jitter_m: float = 0.015,
     missing_rate: float = 0.05,
     weed_density_per_m2: float = 6.0,
-    rng: np.random.Generator,
+    seed: int = 0,
 ) -> PlantTable:
     """Lay out crops along the rows and scatter weeds over a rectangle of the field.
+
+    The field is a pure function of *seed* and the layout arguments: every plant spot and weed is drawn
+    from a hash of its own index, so any rectangle shows the same plants at the same places (two runs
+    with one seed drive over the same field, whatever part of it they see). Ids are assigned within the
+    rectangle: crops ``1…`` in order of x, then weeds.
 
     Args:
         layout: The rows.
@@ -196,11 +225,13 @@ def make_field(
         crop: Crop species, ``"lettuce"`` or ``"cabbage"``.
         growth_stage: Mean growth stage of the crop, 1 (seedling) … 4 (heading).
         growth_variation: Standard deviation of a plant's stage around the mean; larger → more mixed sizes.
-        plant_spacing_m: ``(min, max)`` distance between neighbouring plants of a row (uniform).
-        position_jitter_m: Standard deviation of each plant's offset from its nominal spot (both axes).
-        missing_rate: Probability that a nominal plant spot is empty.
+        plant_spacing_m: ``(min, max)`` distance between neighbouring plant spots of a row: spots sit at
+            the mean spacing, each shifted by up to a quarter of ``max - min``.
+        position_jitter_m: Standard deviation of each plant's extra offset from its spot (both axes,
+            clipped at 2 σ).
+        missing_rate: Probability that a plant spot is empty.
         weed_density_per_m2: Mean number of weeds per m² (Poisson); 0 for none.
-        rng: Random source (the field is a pure function of it and the arguments).
+        seed: Seed of the field.
 
     Raises:
         ValueError: An unknown crop.
@@ -210,40 +241,56 @@ def make_field(
     x0, x1 = x_range_m
     y0, y1 = y_range_m
     lo, hi = plant_spacing_m
+    mean_gap, amp = (lo + hi) / 2.0, (hi - lo) / 4.0
     max_size = crop_size_m(crop, 4.0)
     rows: list[tuple[float, float, float, int, float, float, int]] = []  # x, y, growth, row, size, yaw, seed
     for r, y_row in enumerate(layout.rows_y_m):
         if not (y0 - max_size <= y_row <= y1 + max_size):
             continue
-        x = x0 - max_size - rng.uniform(0.0, hi)
-        while x <= x1 + max_size:
-            gap = rng.uniform(lo, hi)
-            jx, jy = rng.normal(0.0, position_jitter_m, 2) if position_jitter_m > 0 else (0.0, 0.0)
-            missing = rng.uniform() < missing_rate
-            g = float(np.clip(growth_stage + rng.normal(0.0, growth_variation), 1.0, 4.0))
-            size = crop_size_m(crop, g) * rng.uniform(0.93, 1.07)
-            yaw, seed = rng.uniform(0.0, 2.0 * math.pi), int(rng.integers(0, 2**31 - 1))
-            if not missing:
-                rows.append((x + jx, y_row + jy, g, r, size, yaw, seed))
-            x += gap
+        phase = float(_uniforms(seed + 101, np.array([r]), 0, 1)[0, 0]) * mean_gap
+        j = np.arange(
+            math.floor((x0 - max_size - phase) / mean_gap) - 2,
+            math.ceil((x1 + max_size - phase) / mean_gap) + 3,
+        )
+        u = _uniforms(seed, j, r, 8)
+        jit = np.clip(ndtri(u[:, 1:3]), -2.0, 2.0) * position_jitter_m
+        xs = phase + j * mean_gap + amp * (2.0 * u[:, 0] - 1.0) + jit[:, 0]
+        ys = y_row + jit[:, 1]
+        g = np.clip(growth_stage + growth_variation * ndtri(u[:, 3]), 1.0, 4.0)
+        keep = (u[:, 4] >= missing_rate) & (xs >= x0 - max_size) & (xs <= x1 + max_size)
+        for k in np.flatnonzero(keep):
+            size = crop_size_m(crop, float(g[k])) * (0.93 + 0.14 * u[k, 5])
+            plant_seed = int(hash2(np.array([j[k]]), np.array([r]), seed + 17)[0])
+            rows.append(
+                (float(xs[k]), float(ys[k]), float(g[k]), r, size, 2.0 * math.pi * u[k, 6], plant_seed)
+            )
     rows.sort(key=lambda p: (p[0], p[1]))
     crops_xy = np.array([(p[0], p[1]) for p in rows]).reshape(-1, 2)
     crops_size = np.array([p[4] for p in rows])
 
-    area = max(x1 - x0, 0.0) * max(y1 - y0, 0.0)
-    n_weeds = int(rng.poisson(weed_density_per_m2 * area)) if weed_density_per_m2 > 0 else 0
     weeds = []
-    for _ in range(n_weeds):
-        wx, wy = rng.uniform(x0, x1), rng.uniform(y0, y1)
-        u = rng.uniform()
-        size = 0.008 + 0.027 * u * u
-        species = "grass" if rng.uniform() < 0.4 else "broadleaf"
-        yaw, seed = rng.uniform(0.0, 2.0 * math.pi), int(rng.integers(0, 2**31 - 1))
-        if len(crops_xy):
-            d = np.hypot(crops_xy[:, 0] - wx, crops_xy[:, 1] - wy)
-            if np.any(d < 0.7 * crops_size):
-                continue  # under a crop: would be hidden
-        weeds.append((wx, wy, species, size, yaw, seed))
+    if weed_density_per_m2 > 0:
+        c = _WEED_CELL_M
+        lam = weed_density_per_m2 * c * c
+        for ci in range(math.floor(x0 / c), math.floor(x1 / c) + 1):
+            for cj in range(math.floor(y0 / c), math.floor(y1 / c) + 1):
+                key = np.array([ci * 100003 + cj])
+                n = int(min(poisson.ppf(_uniforms(seed + 202, key, 0, 1)[0, 0], lam), _MAX_WEEDS_PER_CELL))
+                if n == 0:
+                    continue
+                u = _uniforms(seed + 303, np.arange(n) + (ci * 100003 + cj) * _MAX_WEEDS_PER_CELL, 0, 5)
+                for k in range(n):
+                    wx, wy = (ci + u[k, 0]) * c, (cj + u[k, 1]) * c
+                    if not (x0 <= wx <= x1 and y0 <= wy <= y1):
+                        continue
+                    if len(crops_xy) and np.any(
+                        np.hypot(crops_xy[:, 0] - wx, crops_xy[:, 1] - wy) < 0.7 * crops_size
+                    ):
+                        continue  # under a crop: would be hidden
+                    size = 0.008 + 0.027 * u[k, 2] ** 2
+                    species = "grass" if u[k, 3] < 0.4 else "broadleaf"
+                    wseed = int(hash2(key, np.array([k]), seed + 29)[0])
+                    weeds.append((wx, wy, species, size, 2.0 * math.pi * u[k, 4], wseed))
     weeds.sort(key=lambda p: (p[0], p[1]))
 
     geoms: list[PlantGeometry] = []
@@ -273,7 +320,7 @@ def make_field(
     for i, g in enumerate(geoms):
         h = g.hull_m
         hull[i, : len(h)] = h
-        hull[i, len(h):] = h[-1]
+        hull[i, len(h) :] = h[-1]
     n = len(geoms)
     return PlantTable(
         ids=np.arange(1, n + 1, dtype=np.int64),

@@ -62,8 +62,14 @@ class FieldMosaic:
         sp = self._sprites.get(i)
         if sp is None:
             p = self.plants
-            sp = render_sprite(p.geometry[i], p.y_field_m[i] / self.m_per_px, p.x_field_m[i] / self.m_per_px,
-                               self.m_per_px, self.soil.light_dir, self.plant_shadow)
+            sp = render_sprite(
+                p.geometry[i],
+                p.y_field_m[i] / self.m_per_px,
+                p.x_field_m[i] / self.m_per_px,
+                self.m_per_px,
+                self.soil.light_dir,
+                self.plant_shadow,
+            )
             self._sprites[i] = sp
             if len(self._sprites) > 512:
                 self._sprites.popitem(last=False)
@@ -98,8 +104,9 @@ class FieldMosaic:
             for tj in range(math.floor(c0 / T), math.floor((c1 - 1) / T) + 1):
                 a0, a1 = max(r0, ti * T), min(r1, (ti + 1) * T)
                 b0, b1 = max(c0, tj * T), min(c1, (tj + 1) * T)
-                out[a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] = self.tile(ti, tj)[a0 - ti * T : a1 - ti * T,
-                                                                              b0 - tj * T : b1 - tj * T]
+                out[a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] = self.tile(ti, tj)[
+                    a0 - ti * T : a1 - ti * T, b0 - tj * T : b1 - tj * T
+                ]
         return out
 
     def window(self, r0: int, c0: int, r1: int, c1: int) -> tuple[NDArray[np.uint8], int, int]:

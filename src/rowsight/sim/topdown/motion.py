@@ -217,16 +217,19 @@ class StopAndGo:
     pause_s: tuple[float, float] = (0.7, 2.0)
 
     def plan(self, ctx: ScenarioContext, rng: np.random.Generator) -> MotionPlan:
-        pauses = rng.uniform(self.pause_s[0], self.pause_s[1], self.stops)
+        stops = self.stops
+        if ctx.duration_s is not None:  # about one stop per 5 s asked for, at most `stops`
+            stops = max(1, min(self.stops, round(ctx.duration_s / 5.0)))
+        pauses = rng.uniform(self.pause_s[0], self.pause_s[1], stops)
         d = self.distance_m
         if ctx.duration_s is not None:
             pauses *= min(1.0, 0.3 * ctx.duration_s / max(float(pauses.sum()), 1e-9))
-            brake = self.stops * 2.0 * ctx.mean_speed_mps / 0.8
-            d = max((ctx.duration_s - pauses.sum() - brake) * ctx.mean_speed_mps, 0.1 * (self.stops + 1))
-        parts = rng.uniform(0.6, 1.4, self.stops + 1)
+            brake = stops * ctx.mean_speed_mps / 0.8  # time lost braking and starting again
+            d = max((ctx.duration_s - pauses.sum() - brake) * ctx.mean_speed_mps, 0.1 * (stops + 1))
+        parts = rng.uniform(0.6, 1.4, stops + 1)
         cuts = np.cumsum(parts / parts.sum() * d)
         legs: list[Move | Pause] = []
-        for k in range(self.stops):
+        for k in range(stops):
             legs += [Move(float(cuts[k])), Pause(float(pauses[k]))]
         legs.append(Move(float(cuts[-1])))
         return MotionPlan(_line_path(), tuple(legs))
@@ -266,8 +269,18 @@ class LeaveReenter:
             unit = max((ctx.duration_s * ctx.mean_speed_mps - loop) / 6.0, 0.4)
             before, back, after = 2.0 * unit, unit, 3.0 * unit
         q = math.pi / 2.0
-        path = (Path(Pose2D(0.0, 0.0, 0.0)).line(before).arc(rho, q).line(side).arc(rho, q).line(back)
-                .arc(rho, q).line(side).arc(rho, q).line(after))
+        path = (
+            Path(Pose2D(0.0, 0.0, 0.0))
+            .line(before)
+            .arc(rho, q)
+            .line(side)
+            .arc(rho, q)
+            .line(back)
+            .arc(rho, q)
+            .line(side)
+            .arc(rho, q)
+            .line(after)
+        )
         return MotionPlan(path, (Move(path.length_m),))
 
 
@@ -460,7 +473,11 @@ def wheel_odometry(
     per run.
     """
     n = len(traj)
-    eps = float(np.clip(rng.normal(0.0, scale_error), -3 * scale_error, 3 * scale_error)) if scale_error > 0 else 0.0
+    eps = (
+        float(np.clip(rng.normal(0.0, scale_error), -3 * scale_error, 3 * scale_error))
+        if scale_error > 0
+        else 0.0
+    )
     scale = 1.0 + eps
     dxw, dyw = np.diff(traj.x_m), np.diff(traj.y_m)
     c, s = np.cos(traj.yaw_rad[:-1]), np.sin(traj.yaw_rad[:-1])
@@ -469,8 +486,11 @@ def wheel_odometry(
     m = scale + (rng.normal(0.0, distance_noise, n - 1) if distance_noise > 0 else np.zeros(n - 1))
     dx_m, dy_m = dx * m, dy * m
     dist = np.hypot(dx, dy)
-    dyaw_m = dyaw + (rng.normal(0.0, 1.0, n - 1) * yaw_noise_rad_per_sqrt_m * np.sqrt(dist)
-                     if yaw_noise_rad_per_sqrt_m > 0 else 0.0)
+    dyaw_m = dyaw + (
+        rng.normal(0.0, 1.0, n - 1) * yaw_noise_rad_per_sqrt_m * np.sqrt(dist)
+        if yaw_noise_rad_per_sqrt_m > 0
+        else 0.0
+    )
     x, y, yaw = np.zeros(n), np.zeros(n), np.zeros(n)
     for i in range(1, n):
         ci, si = math.cos(yaw[i - 1]), math.sin(yaw[i - 1])

@@ -123,8 +123,16 @@ def fbm(
 
 
 def _fbm(
-    r0: int, c0: int, h: int, w: int, cells_px: tuple[float, ...], weights: tuple[float, ...], seed: int,
-    *, ridged: bool, _step: int,
+    r0: int,
+    c0: int,
+    h: int,
+    w: int,
+    cells_px: tuple[float, ...],
+    weights: tuple[float, ...],
+    seed: int,
+    *,
+    ridged: bool,
+    _step: int,
 ) -> NDArray[np.float32]:
     out = np.zeros((h, w), dtype=np.float32)
     total = 0.0

@@ -92,8 +92,16 @@ def _half_width(u: F64, width: float, widest: float) -> F64:
 
 
 def _leaf_outline(
-    length: float, width: float, angle: float, *, base: float = 0.0, widest: float = 0.6,
-    ruffle: float = 0.0, ruffle_waves: float = 5.0, phase: float = 0.0, n: int = 22,
+    length: float,
+    width: float,
+    angle: float,
+    *,
+    base: float = 0.0,
+    widest: float = 0.6,
+    ruffle: float = 0.0,
+    ruffle_waves: float = 5.0,
+    phase: float = 0.0,
+    n: int = 22,
 ) -> F64:
     """Outline of an obovate leaf from the plant centre outwards along *angle*: ``(2n, 2)`` metres.
 
@@ -121,19 +129,18 @@ def _midrib(length: float, angle: float, base: float, start: float = 0.08, end: 
     return _rot(np.column_stack([x, np.zeros(2)]), angle)
 
 
+_T5 = np.linspace(0.0, 1.0, 5)
+
+
 def _laterals(length: float, width: float, angle: float, base: float, pairs: int, widest: float) -> list[F64]:
     """Side veins: slightly curved lines from the midrib towards the margin, kept inside the leaf."""
-    out = []
-    for k in range(pairs):
-        u0 = 0.2 + 0.55 * (k + 0.5) / pairs
-        u1 = min(u0 + 0.16, 0.97)
-        reach = 0.72 * float(_half_width(np.array([u1]), width, widest)[0])
-        t = np.linspace(0.0, 1.0, 5)
-        for side in (1.0, -1.0):
-            x = base + (u0 + (u1 - u0) * t) * length
-            y = side * reach * np.sqrt(t)
-            out.append(_rot(np.column_stack([x, y]), angle))
-    return out
+    u0 = 0.2 + 0.55 * (np.arange(pairs) + 0.5) / pairs
+    u1 = np.minimum(u0 + 0.16, 0.97)
+    reach = 0.72 * _half_width(u1, width, widest)
+    x = base + (u0[:, None] + (u1 - u0)[:, None] * _T5[None, :]) * length  # (pairs, 5)
+    y = reach[:, None] * np.sqrt(_T5)[None, :]
+    pts = np.stack([np.stack([x, y], axis=-1), np.stack([x, -y], axis=-1)], axis=1).reshape(-1, 2)
+    return list(_rot(pts, angle).reshape(2 * pairs, 5, 2))
 
 
 def _jitter_colour(rng: np.random.Generator, bgr: tuple[float, float, float], amount: float) -> F32:
@@ -162,11 +169,23 @@ def _head(radius: float, colour: F32, vein: F32, rng: np.random.Generator, folds
 
 
 def _rosette(
-    rng: np.random.Generator, growth: float, size_m: float, *, n_outer: int, width_ratio: tuple[float, float],
-    widest: float, ruffle: float, outer_bgr: tuple[float, float, float], inner_bgr: tuple[float, float, float],
-    vein_bgr: tuple[float, float, float], vein_width: float, vein_contrast: float, lateral_pairs: int,
+    rng: np.random.Generator,
+    growth: float,
+    size_m: float,
+    *,
+    n_outer: int,
+    width_ratio: tuple[float, float],
+    widest: float,
+    ruffle: float,
+    outer_bgr: tuple[float, float, float],
+    inner_bgr: tuple[float, float, float],
+    vein_bgr: tuple[float, float, float],
+    vein_width: float,
+    vein_contrast: float,
+    lateral_pairs: int,
     head_from: float,
-    head_ratio: float, head_bgr: tuple[float, float, float],
+    head_ratio: float,
+    head_bgr: tuple[float, float, float],
 ) -> list[Leaf]:
     layers = 1 + int(growth >= 1.7) + int(growth >= 2.6)
     phase = rng.uniform(0.0, 2.0 * math.pi)
@@ -175,7 +194,9 @@ def _rosette(
     vein = np.asarray(vein_bgr, dtype=np.float32)
     t = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
     crown = np.column_stack([np.cos(t), np.sin(t)]) * (size_m * 0.12)
-    leaves: list[Leaf] = [Leaf(crown, (base_colour * 0.6 + inner * 0.4).astype(np.float32), casts_shadow=False)]
+    leaves: list[Leaf] = [
+        Leaf(crown, (base_colour * 0.6 + inner * 0.4).astype(np.float32), casts_shadow=False)
+    ]
     for layer in range(layers):
         n = max(3, round(n_outer * 0.78**layer))
         scale = 0.72**layer
@@ -186,8 +207,16 @@ def _rosette(
             width = length * rng.uniform(*width_ratio)
             base = size_m * 0.04
             length -= base
-            poly = _leaf_outline(length, width, ang, base=base, widest=widest, ruffle=ruffle,
-                                 ruffle_waves=rng.uniform(4.0, 7.0), phase=rng.uniform(0, 6.3))
+            poly = _leaf_outline(
+                length,
+                width,
+                ang,
+                base=base,
+                widest=widest,
+                ruffle=ruffle,
+                ruffle_waves=rng.uniform(4.0, 7.0),
+                phase=rng.uniform(0, 6.3),
+            )
             colour = np.clip((base_colour * (1.0 - mix) + inner * mix) * rng.uniform(0.93, 1.07), 0, 255)
             veins = [_midrib(length, ang, base), *_laterals(length, width, ang, base, lateral_pairs, widest)]
             vc = (colour * (1.0 - vein_contrast) + vein * vein_contrast).astype(np.float32)
@@ -225,15 +254,23 @@ def _broadleaf(rng: np.random.Generator, size_m: float) -> list[Leaf]:
     cot = size_m * (0.6 if true_leaves else 0.95)
     for k in range(2):  # cotyledons
         a = ang + k * math.pi + rng.normal(0.0, 0.1)
-        leaves.append(Leaf(_leaf_outline(cot, cot * 0.5, a, widest=0.5), colour * np.float32(0.95),
-                           casts_shadow=False))
+        leaves.append(
+            Leaf(_leaf_outline(cot, cot * 0.5, a, widest=0.5), colour * np.float32(0.95), casts_shadow=False)
+        )
     for k in range(true_leaves):
         a = ang + math.pi / 2 + k * math.pi / max(true_leaves, 1) * 1.0 + rng.normal(0.0, 0.25)
         length = size_m * rng.uniform(0.75, 1.0)
         width = length * rng.uniform(0.6, 0.85)
-        leaves.append(Leaf(_leaf_outline(length, width, a, widest=0.6, ruffle=0.03),
-                           colour * np.float32(rng.uniform(0.95, 1.1)), (_midrib(length, a, 0.0),),
-                           0.05 * width, vein, True))
+        leaves.append(
+            Leaf(
+                _leaf_outline(length, width, a, widest=0.6, ruffle=0.03),
+                colour * np.float32(rng.uniform(0.95, 1.1)),
+                (_midrib(length, a, 0.0),),
+                0.05 * width,
+                vein,
+                True,
+            )
+        )
     return leaves
 
 
@@ -253,20 +290,42 @@ def make_geometry(species: str, growth: float, size_m: float, yaw_rad: float, se
     rng = np.random.default_rng(seed)
     if species == "lettuce":
         leaves = _rosette(
-            rng, growth, size_m, n_outer=round(4 + 1.8 * growth + rng.uniform(-1, 1)),
-            width_ratio=(0.72, 0.92), widest=0.62, ruffle=0.06, outer_bgr=(66.0, 156.0, 108.0),
-            inner_bgr=(104.0, 204.0, 166.0), vein_bgr=(125.0, 218.0, 182.0), vein_width=0.03,
+            rng,
+            growth,
+            size_m,
+            n_outer=round(4 + 1.8 * growth + rng.uniform(-1, 1)),
+            width_ratio=(0.72, 0.92),
+            widest=0.62,
+            ruffle=0.06,
+            outer_bgr=(66.0, 156.0, 108.0),
+            inner_bgr=(104.0, 204.0, 166.0),
+            vein_bgr=(125.0, 218.0, 182.0),
+            vein_width=0.03,
             vein_contrast=0.45,
-            lateral_pairs=3, head_from=3.4, head_ratio=0.4, head_bgr=(112.0, 218.0, 182.0),
+            lateral_pairs=3,
+            head_from=3.4,
+            head_ratio=0.4,
+            head_bgr=(112.0, 218.0, 182.0),
         )
         centre, centre_r, crinkle, wax = (110.0, 208.0, 174.0), 0.35, 0.08, 0.0
     elif species == "cabbage":
         leaves = _rosette(
-            rng, growth, size_m, n_outer=round(4 + 1.2 * growth + rng.uniform(-0.6, 0.6)),
-            width_ratio=(0.95, 1.15), widest=0.45, ruffle=0.025, outer_bgr=(108.0, 140.0, 86.0),
-            inner_bgr=(122.0, 164.0, 112.0), vein_bgr=(168.0, 200.0, 172.0), vein_width=0.045,
+            rng,
+            growth,
+            size_m,
+            n_outer=round(4 + 1.2 * growth + rng.uniform(-0.6, 0.6)),
+            width_ratio=(0.95, 1.15),
+            widest=0.45,
+            ruffle=0.025,
+            outer_bgr=(108.0, 140.0, 86.0),
+            inner_bgr=(122.0, 164.0, 112.0),
+            vein_bgr=(168.0, 200.0, 172.0),
+            vein_width=0.045,
             vein_contrast=0.4,
-            lateral_pairs=4, head_from=2.8, head_ratio=0.42, head_bgr=(122.0, 184.0, 148.0),
+            lateral_pairs=4,
+            head_from=2.8,
+            head_ratio=0.42,
+            head_bgr=(122.0, 184.0, 148.0),
         )
         centre, centre_r, crinkle, wax = (138.0, 198.0, 165.0), 0.25, 0.035, 0.25
     elif species == "grass":
@@ -276,18 +335,35 @@ def make_geometry(species: str, growth: float, size_m: float, yaw_rad: float, se
         leaves = _broadleaf(rng, size_m)
         centre, centre_r, crinkle, wax = (80.0, 170.0, 120.0), 0.25, 0.05, 0.0
     else:
-        raise ValueError(f"unknown plant species {species!r}; known: {', '.join(CROP_SPECIES + WEED_SPECIES)}")
+        raise ValueError(
+            f"unknown plant species {species!r}; known: {', '.join(CROP_SPECIES + WEED_SPECIES)}"
+        )
     leaves = [_rotated(leaf, yaw_rad) for leaf in leaves]
     pts = np.vstack([leaf.polygon_m for leaf in leaves]).astype(np.float32)
     hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
     radius = float(np.max(np.hypot(hull[:, 0], hull[:, 1])))
-    return PlantGeometry(species, tuple(leaves), hull, radius, np.asarray(centre, np.float32),
-                         centre_r * size_m, crinkle, wax, int(seed))
+    return PlantGeometry(
+        species,
+        tuple(leaves),
+        hull,
+        radius,
+        np.asarray(centre, np.float32),
+        centre_r * size_m,
+        crinkle,
+        wax,
+        int(seed),
+    )
 
 
 def _rotated(leaf: Leaf, yaw: float) -> Leaf:
-    return Leaf(_rot(leaf.polygon_m, yaw), leaf.colour_bgr, tuple(_rot(v, yaw) for v in leaf.veins_m),
-                leaf.vein_width_m, leaf.vein_bgr, leaf.casts_shadow)
+    return Leaf(
+        _rot(leaf.polygon_m, yaw),
+        leaf.colour_bgr,
+        tuple(_rot(v, yaw) for v in leaf.veins_m),
+        leaf.vein_width_m,
+        leaf.vein_bgr,
+        leaf.casts_shadow,
+    )
 
 
 # ------------------------------------------------------------------------------------ sprites
@@ -311,7 +387,11 @@ class Sprite:
 
 
 def render_sprite(
-    geom: PlantGeometry, row_px: float, col_px: float, m_per_px: float, light_dir: tuple[float, float],
+    geom: PlantGeometry,
+    row_px: float,
+    col_px: float,
+    m_per_px: float,
+    light_dir: tuple[float, float],
     shadow_strength: float = 0.35,
 ) -> Sprite:
     """Rasterise *geom* centred at global mosaic pixel ``(row_px, col_px)`` (pixel-centre convention).
@@ -382,9 +462,20 @@ def render_sprite(
         for _ in range(int(6 + 10 * geom.radius_m / 0.06)):
             rr = rng.uniform(0.0, 0.85) * r_px * ss
             th = rng.uniform(0.0, 2.0 * math.pi)
-            ax = (max(1, round(rng.uniform(0.06, 0.16) * r_px * ss)), max(1, round(rng.uniform(0.03, 0.07) * r_px * ss)))
-            cv2.ellipse(blobs, (round(oc + rr * math.cos(th)), round(orow + rr * math.sin(th))), ax,
-                        float(rng.uniform(0, 180)), 0, 360, float(rng.uniform(0.4, 1.0)), -1)
+            ax = (
+                max(1, round(rng.uniform(0.06, 0.16) * r_px * ss)),
+                max(1, round(rng.uniform(0.03, 0.07) * r_px * ss)),
+            )
+            cv2.ellipse(
+                blobs,
+                (round(oc + rr * math.cos(th)), round(orow + rr * math.sin(th))),
+                ax,
+                float(rng.uniform(0, 180)),
+                0,
+                360,
+                float(rng.uniform(0.4, 1.0)),
+                -1,
+            )
         blobs = cv2.GaussianBlur(blobs, (0, 0), 0.04 * r_px * ss + 0.5) * np.float32(geom.wax)
         colour += ((np.float32(215.0) * alpha)[..., None] - colour) * (blobs * 0.5)[..., None]
     colour *= alpha[..., None]  # premultiplied: nothing outside the leaves

@@ -6,7 +6,8 @@ Layout (frames are 1-based everywhere on disk, ``frame k`` is the run's ``index 
       img1/000001.jpg …      JPEG images
       gt/gt.txt              crops only: frame,id,left,top,width,height,1,1,visibility
       seqinfo.ini            MOTChallenge [Sequence] section
-      poses.csv              frame,t_s,x_field_m,y_field_m,yaw_rad,x_camera_field_m,y_camera_field_m,yaw_camera_rad
+      poses.csv              frame,t_s,x_field_m,y_field_m,yaw_rad (true T_field_robot), then
+                             x_camera_field_m,y_camera_field_m,yaw_camera_rad (camera centre, image-up)
       odometry.csv           frame,t_s,x_odom_m,y_odom_m,yaw_odom_rad,speed_mps (noisy wheel odometry)
       plants.csv             id,kind,x_field_m,y_field_m,radius_m,stage (crops and weeds)
       calib.yaml             OpenCV YAML with T_robot_camera
@@ -46,8 +47,14 @@ def gt_records(run: SimRun) -> MotRecords:
     if not frames or sum(len(f) for f in frames) == 0:
         return MotRecords.empty()
     n = sum(len(f) for f in frames)
-    return MotRecords(np.concatenate(frames), np.concatenate(ids), np.concatenate(boxes).reshape(n, 4),
-                      np.ones(n), np.ones(n, dtype=np.int64), np.concatenate(vis))
+    return MotRecords(
+        np.concatenate(frames),
+        np.concatenate(ids),
+        np.concatenate(boxes).reshape(n, 4),
+        np.ones(n),
+        np.ones(n, dtype=np.int64),
+        np.concatenate(vis),
+    )
 
 
 def _write_csv(path: Path, header: str, rows: list[str]) -> None:
@@ -97,8 +104,12 @@ def write_sequence(
 
     k = run.camera.intrinsics
     write_mot(out / "gt" / "gt.txt", gt_records(run), kind="gt")
-    write_seqinfo(out / "seqinfo.ini", SeqInfo(name or out.resolve().name, len(run), k.width_px, k.height_px,
-                                                run.frame_rate_hz, "img1", ".jpg"))
+    write_seqinfo(
+        out / "seqinfo.ini",
+        SeqInfo(
+            name or out.resolve().name, len(run), k.width_px, k.height_px, run.frame_rate_hz, "img1", ".jpg"
+        ),
+    )
     tr = run.trajectory
     Tc = run.camera.T_robot_camera
     cam_xy = Tc.t_m[:2]
@@ -109,19 +120,30 @@ def write_sequence(
     for i in range(len(tr)):
         pose = tr.pose(i)
         cx, cy = pose.apply(cam_xy[None, :])[0]
-        rows.append(f"{i + 1},{tr.t_s[i]:.6f},{pose.x_m:.6f},{pose.y_m:.6f},{pose.yaw_rad:.6f},"
-                    f"{cx:.6f},{cy:.6f},{math.remainder(pose.yaw_rad + cam_yaw, math.tau):.6f}")
-    _write_csv(out / "poses.csv",
-               "frame,t_s,x_field_m,y_field_m,yaw_rad,x_camera_field_m,y_camera_field_m,yaw_camera_rad", rows)
+        rows.append(
+            f"{i + 1},{tr.t_s[i]:.6f},{pose.x_m:.6f},{pose.y_m:.6f},{pose.yaw_rad:.6f},"
+            f"{cx:.6f},{cy:.6f},{math.remainder(pose.yaw_rad + cam_yaw, math.tau):.6f}"
+        )
+    _write_csv(
+        out / "poses.csv",
+        "frame,t_s,x_field_m,y_field_m,yaw_rad,x_camera_field_m,y_camera_field_m,yaw_camera_rad",
+        rows,
+    )
     od = run.odometry
-    write_odometry_csv(out / "odometry.csv", OdometryTrack(np.arange(1, len(tr) + 1), tr.t_s, od.x_m, od.y_m,
-                                                           od.yaw_rad, od.speed_mps))
+    write_odometry_csv(
+        out / "odometry.csv",
+        OdometryTrack(np.arange(1, len(tr) + 1), tr.t_s, od.x_m, od.y_m, od.yaw_rad, od.speed_mps),
+    )
     p = run.plants
     kinds = p.kind
-    _write_csv(out / "plants.csv", "id,kind,x_field_m,y_field_m,radius_m,stage", [
-        f"{p.ids[i]},{kinds[i]},{p.x_field_m[i]:.5f},{p.y_field_m[i]:.5f},{p.radius_m[i]:.5f},{p.stage[i]}"
-        for i in range(len(p))
-    ])
+    _write_csv(
+        out / "plants.csv",
+        "id,kind,x_field_m,y_field_m,radius_m,stage",
+        [
+            f"{p.ids[i]},{kinds[i]},{p.x_field_m[i]:.5f},{p.y_field_m[i]:.5f},{p.radius_m[i]:.5f},{p.stage[i]}"
+            for i in range(len(p))
+        ],
+    )
     save_opencv_yaml(run.camera, out / "calib.yaml")
     meta = {"scenario": run.scenario, "seed": run.seed, "frames": len(run), "config": to_mapping(run.config)}
     (out / "sim.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))

@@ -98,7 +98,7 @@ def _smoothstep(x: NDArray[np.float32]) -> NDArray[np.float32]:
 
 
 def render_soil(style: SoilStyle, r0: int, c0: int, h: int, w: int, m_per_px: float) -> NDArray[np.float32]:
-    """Soil colour ``(h, w, 3)`` float32 BGR (0-255 scale) of global mosaic pixels ``[r0, r0+h) × [c0, c0+w)``.
+    """Soil colour ``(h, w, 3)`` float32 BGR (0-255) of global mosaic pixels ``[r0, r0+h) × [c0, c0+w)``.
 
     Args:
         style: The soil's look.
@@ -172,7 +172,10 @@ def _cell_objects(
     cols_b = np.broadcast_to(cols, exists.shape)[exists].astype(np.float64)
     params = np.stack([uu[exists] for uu in u[3:]], axis=1)
     inside = (
-        (rows_b >= r0 - ext_px) & (rows_b < r0 + h + ext_px) & (cols_b >= c0 - ext_px) & (cols_b < c0 + w + ext_px)
+        (rows_b >= r0 - ext_px)
+        & (rows_b < r0 + h + ext_px)
+        & (cols_b >= c0 - ext_px)
+        & (cols_b < c0 + w + ext_px)
     )
     return rows_b[inside], cols_b[inside], params[inside]
 
@@ -199,8 +202,9 @@ def _draw_stones(canvas: NDArray[np.float32], style: SoilStyle, r0: int, c0: int
     cell = _STONE_CELL_M / m_per_px
     r_max = 0.009 / m_per_px
     lam = style.stone_density_per_m2 * _STONE_CELL_M**2
-    rows, cols, par = _cell_objects(r0, c0, h, w, cell, r_max * 1.6 + 3, _STONE_SLOTS,
-                                    min(lam / _STONE_SLOTS, 1.0), style.seed + 11)
+    rows, cols, par = _cell_objects(
+        r0, c0, h, w, cell, r_max * 1.6 + 3, _STONE_SLOTS, min(lam / _STONE_SLOTS, 1.0), style.seed + 11
+    )
     lx, ly = style.light_dir
     grey = np.array([128.0, 130.0, 132.0], dtype=np.float32)
     dry = np.asarray(style.dry_bgr, dtype=np.float32)
@@ -215,8 +219,14 @@ def _draw_stones(canvas: NDArray[np.float32], style: SoilStyle, r0: int, c0: int
 
 
 def _stone(
-    canvas: NDArray[np.float32], r: float, c: float, a: float, b: float, angle: float,
-    colour: NDArray[np.float32], light: tuple[float, float],
+    canvas: NDArray[np.float32],
+    r: float,
+    c: float,
+    a: float,
+    b: float,
+    angle: float,
+    colour: NDArray[np.float32],
+    light: tuple[float, float],
 ) -> None:
     ss = 2
     half = math.ceil(a * 1.6) + 2
@@ -229,13 +239,25 @@ def _stone(
     f = 16
 
     def ell(img: NDArray[np.float32], x: float, y: float) -> None:
-        cv2.ellipse(img, (round(x * f), round(y * f)), (round(a * ss * f), round(b * ss * f)), angle, 0, 360,
-                    1.0, -1, cv2.LINE_8, 4)
+        cv2.ellipse(
+            img,
+            (round(x * f), round(y * f)),
+            (round(a * ss * f), round(b * ss * f)),
+            angle,
+            0,
+            360,
+            1.0,
+            -1,
+            cv2.LINE_8,
+            4,
+        )
 
     ell(shadow, cx - lx * a * ss * 0.45, cy - ly * a * ss * 0.45)
     ell(big, cx, cy)
     alpha = cv2.resize(big, (n, n), interpolation=cv2.INTER_AREA)
-    sh = cv2.GaussianBlur(cv2.resize(shadow, (n, n), interpolation=cv2.INTER_AREA), (0, 0), max(a * 0.25, 0.6))
+    sh = cv2.GaussianBlur(
+        cv2.resize(shadow, (n, n), interpolation=cv2.INTER_AREA), (0, 0), max(a * 0.25, 0.6)
+    )
     yy, xx = np.mgrid[0:n, 0:n].astype(np.float32)
     lit = 1.0 + 0.35 * ((xx - (c - left)) * lx + (yy - (r - top)) * ly) / max(a, 1.0)
     colour_p = colour[None, None, :] * np.clip(lit, 0.6, 1.4)[..., None] * alpha[..., None]
@@ -248,8 +270,9 @@ def _draw_residue(canvas: NDArray[np.float32], style: SoilStyle, r0: int, c0: in
     cell = _RESIDUE_CELL_M / m_per_px
     max_len = 0.06 / m_per_px
     lam = style.residue_density_per_m2 * _RESIDUE_CELL_M**2
-    rows, cols, par = _cell_objects(r0, c0, h, w, cell, max_len * 0.6 + 3, _RESIDUE_SLOTS,
-                                    min(lam / _RESIDUE_SLOTS, 1.0), style.seed + 23)
+    rows, cols, par = _cell_objects(
+        r0, c0, h, w, cell, max_len * 0.6 + 3, _RESIDUE_SLOTS, min(lam / _RESIDUE_SLOTS, 1.0), style.seed + 23
+    )
     lx, ly = style.light_dir
     for rr, cc, (ul, ua, uw, uc, uk) in zip(rows, cols, par, strict=True):
         length = (0.015 + 0.045 * ul) / m_per_px
@@ -265,8 +288,14 @@ def _draw_residue(canvas: NDArray[np.float32], style: SoilStyle, r0: int, c0: in
 
 
 def _stick(
-    canvas: NDArray[np.float32], r: float, c: float, length: float, width: float, theta: float,
-    colour: NDArray[np.float32], light: tuple[float, float],
+    canvas: NDArray[np.float32],
+    r: float,
+    c: float,
+    length: float,
+    width: float,
+    theta: float,
+    colour: NDArray[np.float32],
+    light: tuple[float, float],
 ) -> None:
     ss = 2
     half = math.ceil(length / 2 + width) + 3
@@ -277,8 +306,14 @@ def _stick(
     cy, cx = (r - top) * ss + 0.5, (c - left) * ss + 0.5
     dx, dy = math.cos(theta) * length * ss / 2, math.sin(theta) * length * ss / 2
     nx, ny = -math.sin(theta) * width * ss / 2, math.cos(theta) * width * ss / 2
-    quad = np.array([[cx - dx - nx, cy - dy - ny], [cx + dx - nx, cy + dy - ny],
-                     [cx + dx + nx, cy + dy + ny], [cx - dx + nx, cy - dy + ny]])
+    quad = np.array(
+        [
+            [cx - dx - nx, cy - dy - ny],
+            [cx + dx - nx, cy + dy - ny],
+            [cx + dx + nx, cy + dy + ny],
+            [cx - dx + nx, cy - dy + ny],
+        ]
+    )
     f = 16
     off = np.array(light) * width * ss * 0.8
     cv2.fillPoly(shadow, [np.round((quad - off) * f).astype(np.int32)], 1.0, cv2.LINE_8, 4)

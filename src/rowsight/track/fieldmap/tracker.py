@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.assignment import assign
-from rowsight.core.boxes import box_iou, clip_boxes, touches_border
+from rowsight.core.boxes import clip_boxes, touches_border
 from rowsight.core.camera import Camera
 from rowsight.core.detections import Detections
 from rowsight.core.frame import Odometry
@@ -45,7 +45,6 @@ class FieldMapTrackerConfig:
     frame_rate_hz: float = 30.0
     gate_m: float = 0.05
     max_gate_m: float = 0.12
-    iou_gate: float = 0.25
     min_hits: int = 2
     max_tentative_misses: int = 3
     min_separation_m: float = 0.07
@@ -86,7 +85,6 @@ class FieldMapTracker:
         gate_m: Largest ground distance (m) between a detection and its predicted plant when the pose is
             certain. Raising it tolerates worse predictions but risks swapping neighbours.
         max_gate_m: The gate's ceiling while the pose is uncertain (keep below half the plant spacing).
-        iou_gate: Least IoU between a border-clipped detection and a predicted box to match them.
         min_hits: Frames a new plant must be seen before it gets an id. Raising it suppresses
             false positives but reports new plants later.
         max_tentative_misses: In-view frames a candidate may be missed before it is dropped.
@@ -119,7 +117,6 @@ class FieldMapTracker:
         frame_rate_hz: float = 30.0,
         gate_m: float = 0.05,
         max_gate_m: float = 0.12,
-        iou_gate: float = 0.25,
         min_hits: int = 2,
         max_tentative_misses: int = 3,
         min_separation_m: float = 0.07,
@@ -142,7 +139,6 @@ class FieldMapTracker:
         self.frame_rate_hz = frame_rate_hz
         self.gate_m = gate_m
         self.max_gate_m = max_gate_m
-        self.iou_gate = iou_gate
         self.min_hits = min_hits
         self.max_tentative_misses = max_tentative_misses
         self.min_separation_m = min_separation_m

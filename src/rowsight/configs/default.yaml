@@ -1,0 +1,130 @@
+# rowsight default configuration: every component's keys and defaults.
+# Copy the parts you want to change into your own file and pass it with --config.
+# tests/core/test_shipped_config.py keeps this file, the config dataclasses and the constructors
+# in step (regenerate with: python -m rowsight.apps.settings > src/rowsight/configs/default.yaml).
+detector:
+  vegetation:
+    index: exg_rgb
+    threshold_method: min_error
+    fixed_threshold: null
+    index_floor: null
+    blur_sigma_px: 1.0
+    hsv_h_range: [0.14, 0.5]
+    hsv_s_range: [0.3, 1.0]
+    hsv_v_range: [0.25, 1.0]
+    hsv_s_min_coeffs: [0.3, 0.0, 0.0, 0.0]
+    hsv_v_min_coeffs: [0.25, 0.0, 0.0, 0.0]
+    illuminance_lux: null
+    speck_area_px: 32.0
+    open_kernel_px: 3
+    close_kernel_px: 10
+    min_area_px: 64.0
+    max_area_px: null
+    merge_distance_frac: 0.05
+    merge_max_distance_px: null
+    merge_area_ratio: 0.1
+    scale: 0.5
+    return_masks: false
+  crops:
+    vegetation:
+      index: exg_rgb
+      threshold_method: min_error
+      fixed_threshold: null
+      index_floor: null
+      blur_sigma_px: 1.0
+      hsv_h_range: [0.14, 0.5]
+      hsv_s_range: [0.3, 1.0]
+      hsv_v_range: [0.25, 1.0]
+      hsv_s_min_coeffs: [0.3, 0.0, 0.0, 0.0]
+      hsv_v_min_coeffs: [0.25, 0.0, 0.0, 0.0]
+      illuminance_lux: null
+      speck_area_px: 32.0
+      open_kernel_px: 3
+      close_kernel_px: 10
+      min_area_px: 64.0
+      max_area_px: null
+      merge_distance_frac: 0.05
+      merge_max_distance_px: null
+      merge_area_ratio: 0.1
+      scale: 0.5
+      return_masks: false
+    min_crop_diameter_m: 0.06
+    max_crop_diameter_m: null
+tracker:
+  fieldmap:
+    use_images: true
+    frame_rate_hz: 30.0
+    gate_m: 0.05
+    max_gate_m: 0.12
+    min_hits: 2
+    max_tentative_misses: 3
+    min_separation_m: 0.07
+    position_window: 40
+    refine_boxes: true
+    offset_smoothing: 0.25
+    size_smoothing: 0.1
+    border_blend: 1.0
+    fill_missing: true
+    max_fill_frames: 8
+    min_detection_ratio: 0.6
+    border_margin_px: 8.0
+    relocalize_sigma_m: 0.06
+    relocalize_tol_m: 0.02
+    lost_patience_frames: 45
+    vo_weight: 0.7
+  sort:
+    max_age: 1
+    min_hits: 3
+    iou_threshold: 0.3
+  lettucetrack:
+    num_lanes: 2
+    image_size: [810, 1080]
+    c1: 0.01
+    c2: 0.01
+    cw: 1.0
+    ch: 1.0
+    new_id_threshold: 0.2
+    missing_feature_cost: 0.5
+    id_window_below: 16
+    id_window_above: 4
+    iou_threshold: 0.3
+    max_age: 3
+    min_hits: 3
+    feature_momentum: 0.1
+    border_margin_px: 2.0
+    min_speed_px: 1.0
+simulator:
+  topdown:
+    width_px: 810
+    height_px: 1080
+    camera_height_m: 1.5
+    fx_px: 1280.0
+    camera_forward_offset_m: 0.0
+    frame_rate_hz: 30.0
+    speed_range_mps: [0.35, 0.45]
+    lateral_drift_m: 0.02
+    heading_wobble_rad: 0.008
+    crop: lettuce
+    growth_stage: 3.0
+    growth_variation: 0.4
+    rows_per_bed: 2
+    beds: 1
+    row_spacing_m: 0.3
+    bed_spacing_m: 1.5
+    plant_spacing_m: [0.3, 0.35]
+    position_jitter_m: 0.015
+    missing_rate: 0.05
+    weed_density_per_m2: 5.0
+    residue_density_per_m2: 0.0
+    illumination_variation: 0.12
+    shadow_strength: 0.45
+    robot_shadow: true
+    cloud_shadows: 0.2
+    overexposure: 0.5
+    overexposure_fraction: 0.08
+    vignetting: 0.15
+    exposure_time_s: 0.005
+    noise_sigma: 2.0
+    odometry_scale_error: 0.01
+    odometry_distance_noise: 0.02
+    odometry_yaw_noise_rad_per_sqrt_m: 0.005

@@ -1,0 +1,83 @@
+"""Crop versus everything else by size: the simplest prior that separates a planted crop from weeds.
+
+Crops in a bed were planted together and have similar sizes; most weeds are smaller. A detection whose
+equivalent diameter on the ground is below ``min_crop_diameter_m`` is labelled a weed (class 1). Boxes cut
+by the image border are judged by their longer side, so a crop half out of view stays a crop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rowsight.core.boxes import touches_border
+from rowsight.core.camera import Camera
+from rowsight.core.detections import Detections
+
+CROP_CLASS = 0
+WEED_CLASS = 1
+
+
+@dataclass(frozen=True)
+class SizePriorConfig:
+    """Parameters of :class:`SizePrior` (mirrors its constructor, ``camera`` aside)."""
+
+    min_crop_diameter_m: float = 0.06
+    max_crop_diameter_m: float | None = None
+    border_margin_px: float = 8.0
+
+
+class SizePrior:
+    """Labels detections crop (0) or weed (1) by their size on the ground.
+
+    Args:
+        camera: Converts pixels to metres (ground sampling distance at the image centre); ``None`` assumes
+            the default downward camera (1.5 m, 1280 px focal length: 1.17 mm per pixel).
+        min_crop_diameter_m: Smallest crop, as the diameter of a disc of the same area. Raising it rejects
+            more weeds and small crops alike.
+        max_crop_diameter_m: Largest crop (``None``: no limit); larger blobs (merged canopy) are not crops.
+        border_margin_px: Boxes this close to the image edge are partial views, judged by their longer side.
+    """
+
+    def __init__(self, camera: Camera | None = None, min_crop_diameter_m: float = 0.06,
+                 max_crop_diameter_m: float | None = None, border_margin_px: float = 8.0) -> None:
+        self.camera = camera
+        self.min_crop_diameter_m = min_crop_diameter_m
+        self.max_crop_diameter_m = max_crop_diameter_m
+        self.border_margin_px = border_margin_px
+
+    def _mpp(self) -> float:
+        return self.camera.metres_per_pixel() if self.camera is not None else 1.5 / 1280.0
+
+    def classify(self, detections: Detections, image_size: tuple[int, int] | None = None) -> Detections:
+        """A copy of *detections* with ``class_ids`` set (0 crop, 1 weed).
+
+        Args:
+            detections: Detections of one image.
+            image_size: ``(width_px, height_px)``; needed to recognise border-cut boxes (default: the
+                camera's image size).
+        """
+        if len(detections) == 0:
+            return detections
+        if image_size is None and self.camera is not None:
+            image_size = self.camera.intrinsics.size
+        b = detections.xyxy
+        w, h = b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]
+        area = detections.areas if detections.masks is not None else w * h * (np.pi / 4.0)
+        diam = 2.0 * np.sqrt(np.maximum(area, 0.0) / np.pi) * self._mpp()
+        if image_size is not None:
+            cut = touches_border(b, image_size[0], image_size[1], self.border_margin_px)
+            diam = np.where(cut, np.maximum(w, h) * self._mpp(), diam)
+        crop = diam >= self.min_crop_diameter_m
+        if self.max_crop_diameter_m is not None:
+            crop &= diam <= self.max_crop_diameter_m
+        return Detections(
+            detections.xyxy, detections.scores, np.where(crop, CROP_CLASS, WEED_CLASS), detections.masks,
+            detections.centroids, detections.areas, detections.data,
+        )
+
+    def crops(self, detections: Detections, image_size: tuple[int, int] | None = None) -> Detections:
+        """Only the detections classified as crops."""
+        d = self.classify(detections, image_size)
+        return d[d.class_ids == CROP_CLASS]
