@@ -60,8 +60,10 @@ def main() -> None:
         write = time.perf_counter() - t0
 
     k = run.camera.intrinsics
-    print(f"scenario {args.scenario}, {n} frames of {k.width_px}x{k.height_px}, crop {args.crop}, "
-          f"{len(run.plants)} plants, OpenCV threads {cv2.getNumThreads()}")
+    print(
+        f"scenario {args.scenario}, {n} frames of {k.width_px}x{k.height_px}, crop {args.crop}, "
+        f"{len(run.plants)} plants, OpenCV threads {cv2.getNumThreads()}"
+    )
     print(f"setup           {setup:6.2f} s")
     print(f"render (cold)   {n / cold:6.1f} frames/s   ({run.mosaic.tiles_rendered} mosaic tiles)")
     print(f"render (warm)   {n / warm:6.1f} frames/s")

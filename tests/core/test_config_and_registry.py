@@ -51,13 +51,13 @@ def test_unknown_key_lists_known_ones():
 def test_load_yaml_errors_name_file(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("a: [1, 2\n")
-    with pytest.raises(ConfigError, match="bad.yaml"):
+    with pytest.raises(ConfigError, match=r"bad\.yaml"):
         load_yaml(bad)
     lst = tmp_path / "list.yaml"
     lst.write_text("- 1\n")
     with pytest.raises(ConfigError, match="mapping"):
         load_yaml(lst)
-    with pytest.raises(ConfigError, match="missing.yaml"):
+    with pytest.raises(ConfigError, match=r"missing\.yaml"):
         load_yaml(tmp_path / "missing.yaml")
 
 
@@ -71,7 +71,7 @@ def test_registry_rejects_unknown_with_known_names():
     reg.register("beta")(lambda: 1)
     assert reg.names() == ["alpha", "beta"]
     assert isinstance(reg.create("alpha"), Alpha)
-    with pytest.raises(UnknownNameError, match="unknown widget 'gamma'; known: alpha, beta"):
+    with pytest.raises(UnknownNameError, match=r"unknown widget 'gamma'; known: alpha, beta"):
         reg.get("gamma")
     with pytest.raises(ValueError):
         reg.register("alpha")(Alpha)

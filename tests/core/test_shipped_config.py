@@ -36,10 +36,10 @@ def test_user_file_overrides_and_rejects_unknown(tmp_path):
     p.write_text("tracker:\n  fieldmap:\n    min_hits: 4\n")
     assert component_config("tracker", "fieldmap", p).min_hits == 4
     p.write_text("tracker:\n  fieldmap:\n    min_hit: 4\n")
-    with pytest.raises(ConfigError, match="unknown key 'min_hit'.*known: "):
+    with pytest.raises(ConfigError, match=r"unknown key 'min_hit'.*known: "):
         component_config("tracker", "fieldmap", p)
     p.write_text("tracker:\n  fieldmapp: {}\n")
-    with pytest.raises(ConfigError, match="unknown tracker 'fieldmapp'; known: fieldmap, lettucetrack, sort"):
+    with pytest.raises(ConfigError, match=r"unknown tracker 'fieldmapp'; known: fieldmap, lettucetrack, sort"):
         component_config("tracker", "fieldmap", p)
 
 

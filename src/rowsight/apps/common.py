@@ -14,7 +14,7 @@ Progress = Callable[[int, int | None], None]
 """Called as ``progress(done, total)`` after each unit of work (total ``None`` when unknown)."""
 
 
-def no_progress(done: int, total: int | None) -> None:  # noqa: ARG001
+def no_progress(done: int, total: int | None) -> None:
     return None
 
 

@@ -27,7 +27,7 @@ DETECTORS: Registry[Detector] = Registry("detector")
 
 def create_detector(name: str = "vegetation", **kwargs: Any) -> Detector:
     """Build a registered detector by name (importing the built-in ones first)."""
-    import rowsight.detect.crops  # noqa: F401  (registers "crops")
+    import rowsight.detect.crops
     import rowsight.detect.vegetation  # noqa: F401  (registers "vegetation")
 
     return DETECTORS.create(name, **kwargs)

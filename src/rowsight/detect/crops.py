@@ -37,7 +37,7 @@ class CropDetector:
     """
 
     def __init__(self, camera: Camera | None = None,
-                 vegetation: VegetationDetectorConfig = VegetationDetectorConfig(),  # noqa: B008
+                 vegetation: VegetationDetectorConfig = VegetationDetectorConfig(),
                  min_crop_diameter_m: float = 0.06, max_crop_diameter_m: float | None = None) -> None:
         self.vegetation = VegetationDetector(**{f.name: getattr(vegetation, f.name)
                                                 for f in dataclasses.fields(vegetation)})

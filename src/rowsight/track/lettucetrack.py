@@ -65,12 +65,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from rowsight.core.assignment import assign
 from rowsight.core.boxes import box_centers, box_iou, clip_boxes
 from rowsight.core.camera import Camera
 from rowsight.core.detections import Detections
 from rowsight.core.frame import Odometry
 from rowsight.core.tracks import Tracks
-from rowsight.core.assignment import assign
 from rowsight.track.base import TRACKERS
 from rowsight.track.kalman import BoxKalman
 

@@ -50,7 +50,8 @@ def draw_mask(image: NDArray[np.uint8], mask: NDArray[np.bool_], color: tuple[in
 def draw_detections(image: NDArray[np.uint8], detections: Detections, color: tuple[int, int, int] = GREEN,
                     show_scores: bool = False) -> NDArray[np.uint8]:
     """Boxes (and masks if present) of *detections* on a copy of *image*."""
-    out = draw_mask(image, detections.union_mask()) if detections.masks is not None and len(detections) else image.copy()
+    has_masks = detections.masks is not None and len(detections) > 0
+    out = draw_mask(image, detections.union_mask()) if has_masks else image.copy()
     for i, (x1, y1, x2, y2) in enumerate(detections.xyxy.astype(int)):
         cv2.rectangle(out, (x1, y1), (x2, y2), color, 2)
         if show_scores:

@@ -6,10 +6,15 @@ renders frames lazily (a pre-rendered, tiled ground mosaic warped through the ca
 photometric effects) and yields the :class:`~rowsight.core.frame.Frame` a real source would give, with
 ground truth on the side. :func:`write_sequence` writes a MOTChallenge folder.
 
-Modules: :mod:`~.field` (rows, plants, truth boxes), :mod:`~.plants` (leaf geometry and sprites),
-:mod:`~.texture` (soil), :mod:`~.noise`, :mod:`~.motion` (scenarios, driving, odometry),
-:mod:`~.mosaic` (tiles), :mod:`~.effects` (illumination, shadows, blur, noise),
-:mod:`~.simulator`, :mod:`~.sequence`.
+Modules: :mod:`~.config` (``TopDownSimConfig``), :mod:`~.simulator` (``TopDownSimulator``),
+:mod:`~.run` (``SimRun``, ``SimFrame``, ``FrameTruth``), :mod:`~.field` (rows, plants, truth boxes),
+:mod:`~.plants` (leaf geometry and sprites), :mod:`~.texture` (soil), :mod:`~.noise` (seamless noise),
+:mod:`~.motion` (scenarios, driving, odometry), :mod:`~.mosaic` (tiles), :mod:`~.effects`
+(illumination, shadows, over-exposure, blur, noise), :mod:`~.sequence` (MOTChallenge writer).
+
+Conventions: field frame x along the rows, y across (bed 0 around ``y = 0``); boxes in pixel-edge
+coordinates (pixel ``i`` spans ``[i, i+1)``, as in MOTChallenge files); frames 0-based in memory,
+1-based on disk.
 """
 
 from rowsight.sim.topdown.config import TopDownSimConfig

@@ -37,7 +37,7 @@ class EffectParams:
     overexposure: float = 0.5
     overexposure_fraction: float = 0.08
     vignetting: float = 0.15
-    exposure_time_s: float = 0.006
+    exposure_time_s: float = 0.005
     noise_sigma: float = 2.0
 
 
@@ -88,7 +88,7 @@ class Photometric:
                 t += length
         # The robot's own shadow: a soft half-plane beyond a line, on the side away from the sun.
         self._sun = float(sun_azimuth_rad)
-        self._robot_edge_m = float(rng.uniform(0.12, 0.4))
+        self._robot_edge_m = float(rng.uniform(0.2, 0.5))
         self._penumbra_m = float(rng.uniform(0.02, 0.05))
         # Cloud shadows: a few plane waves in the field frame drifting with the wind.
         self._waves = [

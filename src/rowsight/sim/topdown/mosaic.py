@@ -71,7 +71,7 @@ class FieldMosaic:
                 self.plant_shadow,
             )
             self._sprites[i] = sp
-            if len(self._sprites) > 512:
+            if len(self._sprites) > 96:
                 self._sprites.popitem(last=False)
         else:
             self._sprites.move_to_end(i)

@@ -44,10 +44,15 @@ class FrameTruth:
     xyxy: NDArray[np.float64]
     visibility: NDArray[np.float64]
 
+    def __post_init__(self) -> None:
+        for name in ("ids", "class_ids", "xyxy", "visibility"):
+            getattr(self, name).setflags(write=False)
+
     def __len__(self) -> int:
         return len(self.ids)
 
     def select(self, mask: NDArray[np.bool_]) -> FrameTruth:
+        """The rows picked by a boolean mask (or index array)."""
         return FrameTruth(
             self.index,
             self.t_s,

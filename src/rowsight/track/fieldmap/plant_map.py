@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +31,7 @@ class PlantMap:
         alive: False for deleted tentative rows.
     """
 
-    _FIELDS: dict[str, tuple[tuple[int, ...], Any, Any]] = {
+    _FIELDS: ClassVar[dict[str, tuple[tuple[int, ...], Any, Any]]] = {
         "ids": ((), np.int64, TENTATIVE),
         "xy_field_m": ((2,), np.float64, np.nan),
         "size_px": ((2,), np.float64, np.nan),

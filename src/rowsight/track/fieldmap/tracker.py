@@ -273,7 +273,6 @@ class FieldMapTracker:
         gate = min(base_gate + 2.0 * sigma, self.max_gate_m)
 
         # ---- candidates: live map plants predicted near the view
-        pred_px = np.zeros((0, 2))
         cand = np.zeros(0, dtype=np.int64)
         if len(rows):
             fp_r = math.hypot(W, H) * cam.metres_per_pixel()

@@ -1,0 +1,374 @@
+"""Ledger record types and the :class:`Ledger` protocol.
+
+The ledger is the durable record of what the robot saw and did in a field: plants (field-frame
+positions), treatments (who claimed which plant for which kind of treatment, and what became of it),
+valve events, and one checkpoint of the tracker/planner state per run. It is the only place that decides
+"already treated": a plant is treated at most once per treatment kind per field, whatever the robot does
+(stops, reverses, restarts mid-row) and however many processes write to the same field.
+
+All positions are in the field frame (metres, x along the rows, y across them), times in seconds, yaw in
+radians (see :mod:`rowsight.core.transforms`).
+
+Recommended ordering for a sprayer (claim before spray):
+
+1. frame *n*: put a ``Treatment(status="planned")`` in ``FrameCommit.claims`` and commit;
+2. only for plant ids in ``CommitResult.claimed`` command the valve (a rejected claim means some run
+   already treated, or is treating, that plant);
+3. a later frame's commit records the ``ValveEvent("open")`` (and ``"close"``) and the status update
+   ``(plant_id, kind, "sprayed")`` — or ``"failed"`` when the driver reports a fault.
+
+A crash between 1 and 3 leaves the treatment ``"planned"``: the plant may or may not have been sprayed,
+and it is never sprayed again (at most once); the app reports such plants instead of re-spraying them.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any, Protocol, runtime_checkable
+
+from rowsight.core.errors import InputError
+
+#: Treatment statuses: claimed but not yet sprayed; valve-open committed; driver fault.
+TREATMENT_STATUSES: tuple[str, ...] = ("planned", "sprayed", "failed")
+#: Valve event actions.
+VALVE_ACTIONS: tuple[str, ...] = ("open", "close")
+
+
+def _as_int(owner: str, name: str, value: Any) -> int:
+    try:
+        return operator.index(value)
+    except TypeError:
+        raise InputError(None, f"an integer {owner}.{name}", repr(value)) from None
+
+
+def _as_float(owner: str, name: str, value: Any, *, min_value: float | None = None) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise InputError(None, f"a number {owner}.{name}", repr(value)) from None
+    if not math.isfinite(out):
+        raise InputError(None, f"a finite {owner}.{name}", repr(value))
+    if min_value is not None and out < min_value:
+        raise InputError(None, f"{owner}.{name} >= {min_value}", repr(value))
+    return out
+
+
+def _coerce(obj: object, ints: tuple[str, ...], floats: tuple[str, ...], nonneg: tuple[str, ...] = ()) -> None:
+    owner = type(obj).__name__
+    for name in ints:
+        object.__setattr__(obj, name, _as_int(owner, name, getattr(obj, name)))
+    for name in floats:
+        lo = 0.0 if name in nonneg else None
+        object.__setattr__(obj, name, _as_float(owner, name, getattr(obj, name), min_value=lo))
+
+
+def _choice(owner: str, name: str, value: Any, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise InputError(None, f"{owner}.{name} one of {', '.join(allowed)}", repr(value))
+    return str(value)
+
+
+@dataclass(frozen=True)
+class PlantRecord:
+    """One plant of the field map, as upserted by a frame commit.
+
+    Attributes:
+        plant_id: the tracker's id, unique within the field and never reused.
+        x_field_m, y_field_m: position in the field frame (metres).
+        radius_m: canopy radius (metres, >= 0).
+        class_id: crop/weed class.
+        first_frame, last_frame: frames of the first and latest sighting. An upsert keeps the stored
+            ``first_*`` values and replaces everything else.
+        first_t_s, last_t_s: times of the first and latest sighting (seconds).
+    """
+
+    plant_id: int
+    x_field_m: float
+    y_field_m: float
+    radius_m: float
+    class_id: int
+    first_frame: int
+    last_frame: int
+    first_t_s: float
+    last_t_s: float
+
+    def __post_init__(self) -> None:
+        _coerce(
+            self,
+            ("plant_id", "class_id", "first_frame", "last_frame"),
+            ("x_field_m", "y_field_m", "radius_m", "first_t_s", "last_t_s"),
+            nonneg=("radius_m",),
+        )
+
+
+@dataclass(frozen=True)
+class Treatment:
+    """One treatment of one plant: a claim, and what became of it.
+
+    Attributes:
+        plant_id: the treated plant (in the run's field).
+        kind: treatment kind (``"spray"``, ``"fertilize"``, …); a plant is treated at most once per kind.
+        t_s, frame: time and frame of the claim (the commit that carried it).
+        dose_ml: planned dose (millilitres, >= 0).
+        nozzle: nozzle index.
+        x_robot_field_m, y_robot_field_m, yaw_robot_rad: robot pose ``T_field_robot`` at the claim.
+        run_id: the run that claimed it.
+        status: ``"planned"`` (claimed, not yet sprayed), ``"sprayed"`` (valve-open committed) or
+            ``"failed"`` (driver fault). Claims are always ``"planned"``.
+    """
+
+    plant_id: int
+    kind: str
+    t_s: float
+    frame: int
+    dose_ml: float
+    nozzle: int
+    x_robot_field_m: float
+    y_robot_field_m: float
+    yaw_robot_rad: float
+    run_id: int
+    status: str = "planned"
+
+    def __post_init__(self) -> None:
+        _coerce(
+            self,
+            ("plant_id", "frame", "nozzle", "run_id"),
+            ("t_s", "dose_ml", "x_robot_field_m", "y_robot_field_m", "yaw_robot_rad"),
+            nonneg=("dose_ml",),
+        )
+        if not isinstance(self.kind, str) or not self.kind:
+            raise InputError(None, "a non-empty string Treatment.kind", repr(self.kind))
+        object.__setattr__(self, "status", _choice("Treatment", "status", self.status, TREATMENT_STATUSES))
+
+
+@dataclass(frozen=True)
+class ValveEvent:
+    """A valve opening or closing, as commanded to the driver.
+
+    Attributes:
+        t_s, frame: when it happened.
+        nozzle: nozzle index.
+        plant_id: the plant the valve was opened for; it must have a treatment claimed by the same run in
+            an earlier commit (claim, commit, then open the valve).
+        action: ``"open"`` or ``"close"``.
+    """
+
+    t_s: float
+    frame: int
+    nozzle: int
+    plant_id: int
+    action: str
+
+    def __post_init__(self) -> None:
+        _coerce(self, ("frame", "nozzle", "plant_id"), ("t_s",))
+        object.__setattr__(self, "action", _choice("ValveEvent", "action", self.action, VALVE_ACTIONS))
+
+
+@dataclass(frozen=True)
+class FrameCommit:
+    """Everything one frame adds to the ledger; :meth:`Ledger.commit` applies it in one transaction.
+
+    Attributes:
+        run_id: the run (from :meth:`Ledger.open_run`).
+        frame: frame number; strictly greater than the run's last committed frame (and exactly one more
+            in a contiguous run).
+        t_s: frame time (seconds).
+        x_robot_field_m, y_robot_field_m, yaw_robot_rad: robot pose ``T_field_robot`` at this frame.
+        plants: plant upserts.
+        claims: new treatments, all ``"planned"``, with this commit's ``run_id`` and ``frame``; a claim
+            for a plant already treated with that kind in the field is rejected (see
+            :class:`CommitResult`), never raised.
+        status_updates: ``(plant_id, kind, status)`` for treatments this run claimed;
+            ``"planned"`` may become ``"sprayed"`` or ``"failed"``; repeating a status is a no-op.
+        events: valve events with this commit's ``frame``, in the order they happened.
+        checkpoint: JSON-serialisable tracker/planner state at this frame, returned by
+            :meth:`Ledger.open_run` on resume. ``None`` clears the stored one, so a resumed run never
+            restores a state older than its last committed frame.
+    """
+
+    run_id: int
+    frame: int
+    t_s: float
+    x_robot_field_m: float
+    y_robot_field_m: float
+    yaw_robot_rad: float
+    plants: tuple[PlantRecord, ...] = ()
+    claims: tuple[Treatment, ...] = ()
+    status_updates: tuple[tuple[int, str, str], ...] = ()
+    events: tuple[ValveEvent, ...] = ()
+    checkpoint: dict[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        _coerce(self, ("run_id", "frame"), ("t_s", "x_robot_field_m", "y_robot_field_m", "yaw_robot_rad"))
+        for name, kind in (("plants", PlantRecord), ("claims", Treatment), ("events", ValveEvent)):
+            items = tuple(getattr(self, name))
+            for item in items:
+                if not isinstance(item, kind):
+                    raise InputError(None, f"FrameCommit.{name} of {kind.__name__}", type(item).__name__)
+            object.__setattr__(self, name, items)
+        updates = []
+        for upd in self.status_updates:
+            if len(upd) != 3:
+                raise InputError(None, "FrameCommit.status_updates of (plant_id, kind, status)", repr(upd))
+            pid, kind_, status = upd
+            updates.append(
+                (
+                    _as_int("FrameCommit", "status_updates plant_id", pid),
+                    str(kind_),
+                    _choice("FrameCommit", "status_updates status", status, TREATMENT_STATUSES),
+                )
+            )
+        object.__setattr__(self, "status_updates", tuple(updates))
+        if self.checkpoint is not None and not isinstance(self.checkpoint, dict):
+            raise InputError(None, "FrameCommit.checkpoint a dict or None", type(self.checkpoint).__name__)
+        for event in self.events:
+            if event.frame != self.frame:
+                raise InputError(
+                    None, f"valve events with the commit's frame {self.frame}",
+                    f"{event.action} for plant {event.plant_id} in frame {event.frame}",
+                )
+        for claim in self.claims:
+            if claim.run_id != self.run_id or claim.frame != self.frame:
+                raise InputError(
+                    None,
+                    f"claims with the commit's run_id {self.run_id} and frame {self.frame}",
+                    f"plant {claim.plant_id} with run_id {claim.run_id}, frame {claim.frame}",
+                )
+            if claim.status != "planned":
+                raise InputError(
+                    None,
+                    "claims with status 'planned' (claim, commit, then spray)",
+                    f"plant {claim.plant_id} with status {claim.status!r}",
+                )
+
+
+@dataclass(frozen=True)
+class CommitResult:
+    """What a commit did with its claims.
+
+    Attributes:
+        claimed: plant ids whose claim was recorded; only these may be treated.
+        rejected: plant ids whose claim was refused because the plant already has a treatment of that
+            kind in the field (by any run, this one included).
+    """
+
+    claimed: tuple[int, ...] = ()
+    rejected: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """A run: one pass of one process over a field.
+
+    Attributes:
+        run_id: ledger-wide id.
+        field: field name; the exactly-once rule is per field.
+        name: run name, unique within the field.
+        resumed: True when :meth:`Ledger.open_run` found an existing run of that name.
+        last_frame: the last committed frame, or None before the first commit.
+        checkpoint: the checkpoint stored with ``last_frame`` (None when that commit carried none).
+    """
+
+    run_id: int
+    field: str
+    name: str
+    resumed: bool
+    last_frame: int | None
+    checkpoint: dict[str, Any] | None
+
+
+@dataclass(frozen=True)
+class LedgerCheck:
+    """Result of :meth:`Ledger.check`.
+
+    Attributes:
+        ok: True when no problem was found.
+        problems: one line per problem found.
+        counts: ``{"runs", "frames", "plants", "treatments", "planned", "sprayed", "failed",
+            "valve_events", "open_valves", "schema_version"}``.
+    """
+
+    ok: bool
+    problems: tuple[str, ...] = ()
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Ledger(Protocol):
+    """The durable record of plants and treatments; open one with :func:`rowsight.act.ledger.open_ledger`.
+
+    One ledger object belongs to one thread. Several processes may write to the same ledger (and field)
+    at once; each plant is still treated at most once per kind per field.
+    """
+
+    def open_run(
+        self, name: str, field: str = "default", meta: dict[str, Any] | None = None, resume: bool = True,
+        *, contiguous: bool = False,
+    ) -> RunInfo:
+        """Start a run, or resume the run of that name in that field.
+
+        Args:
+            name: run name, unique within the field.
+            field: field name; plants and the exactly-once rule are per field.
+            meta: JSON-serialisable description stored with a new run (ignored on resume).
+            resume: False refuses (InputError) to reuse an existing name.
+            contiguous: a new run's frames must then be numbered without gaps (``frame == last + 1``).
+
+        Returns:
+            The run, with ``last_frame`` and ``checkpoint`` of its last commit when resumed. Resuming a
+            finished run reopens it.
+        """
+        ...
+
+    def commit(self, c: FrameCommit) -> CommitResult:
+        """Record one frame atomically (all of it or nothing); see :class:`FrameCommit`."""
+        ...
+
+    def finish_run(self, run_id: int) -> None:
+        """Mark a run finished: it takes no more commits, and :meth:`check` then wants its valves closed."""
+        ...
+
+    def last_frame(self, run_id: int) -> int | None:
+        """The run's last committed frame, None before its first commit."""
+        ...
+
+    def is_treated(self, field: str, plant_id: int, kind: str) -> bool:
+        """Whether the plant has a treatment of that kind (any status: a claim counts)."""
+        ...
+
+    def treated_ids(self, field: str, kind: str) -> set[int]:
+        """Plant ids with a treatment of that kind in the field (any status)."""
+        ...
+
+    def treatments(self, field: str | None = None, run_id: int | None = None) -> list[Treatment]:
+        """Treatments with their current status, in claim order, optionally filtered."""
+        ...
+
+    def valve_events(self, run_id: int) -> list[ValveEvent]:
+        """The run's valve events in commit order."""
+        ...
+
+    def plants(self, field: str) -> list[PlantRecord]:
+        """The field's plants, by id."""
+        ...
+
+    def runs(self, field: str | None = None) -> list[RunInfo]:
+        """All runs (``resumed=False``), by id, optionally of one field."""
+        ...
+
+    def check(self) -> LedgerCheck:
+        """Check the ledger's own consistency; never raises for a damaged ledger, it reports."""
+        ...
+
+    def close(self) -> None:
+        """Close the connection; committed frames are durable before :meth:`commit` returns."""
+        ...
+
+    def __enter__(self) -> Ledger: ...
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None: ...

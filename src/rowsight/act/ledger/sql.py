@@ -1,0 +1,471 @@
+"""The ledger logic both SQL backends share: one write transaction per commit, reads, :meth:`check`.
+
+A backend (``sqlite.py``, ``postgres.py``) supplies the connection and a few dialect hooks: how a write
+transaction and a read snapshot begin, how an insert reports the id it made (or that the row existed),
+the parameter style, and which tables and indexes exist.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, contextmanager
+from datetime import UTC, datetime
+from types import TracebackType
+from typing import Any, TypeVar
+
+from rowsight.act.ledger.base import (
+    CommitResult,
+    FrameCommit,
+    LedgerCheck,
+    PlantRecord,
+    RunInfo,
+    Treatment,
+    ValveEvent,
+)
+from rowsight.act.ledger.schema import APP, INDEXES, SCHEMA_VERSION, TABLES
+from rowsight.core.errors import InputError, RowsightError
+
+R = TypeVar("R")
+
+_PLANT_COLS = (
+    "plant_id, x_field_m, y_field_m, radius_m, class_id, first_frame, last_frame, first_t_s, last_t_s"
+)
+_TREATMENT_COLS = (
+    "plant_id, kind, t_s, frame, dose_ml, nozzle, x_robot_field_m, y_robot_field_m, yaw_robot_rad, run_id, status"
+)
+_EVENT_COLS = "t_s, frame, nozzle, plant_id, action"
+_MAX_LINES = 10  # problems listed per kind in check()
+
+
+def utc_now() -> str:
+    """The current UTC time, ISO 8601 with milliseconds."""
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
+
+
+def dumps(obj: Any, what: str) -> str:
+    """Canonical JSON (sorted keys, no NaN); a value JSON cannot hold is an :class:`InputError`."""
+    try:
+        return json.dumps(obj, sort_keys=True, allow_nan=False, separators=(",", ":"))
+    except (TypeError, ValueError) as exc:
+        raise InputError(None, f"a JSON-serialisable {what}", str(exc)) from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+class SqlLedger:
+    """A :class:`~rowsight.act.ledger.base.Ledger` over a DB-API connection (subclassed per backend)."""
+
+    _source: str
+    _conn: Any
+    #: Base class of the driver's errors (a failed query inside check()).
+    _db_error: type[BaseException] = Exception
+    #: The driver's integrity (constraint) error.
+    _integrity_error: type[BaseException] = Exception
+
+    # ------------------------------------------------------------------ dialect hooks
+    def _sql(self, sql: str) -> str:
+        return sql
+
+    def _x(self, sql: str, params: tuple[Any, ...] = ()) -> Any:
+        if self._conn is None:
+            raise RowsightError(f"{self._source}: the ledger is closed")
+        return self._conn.execute(self._sql(sql), params)
+
+    def _write(self) -> AbstractContextManager[None]:
+        """One write transaction: commits on success, rolls back on any exception."""
+        raise NotImplementedError
+
+    def _snapshot(self) -> AbstractContextManager[None]:
+        """A read-only transaction that sees one consistent state."""
+        raise NotImplementedError
+
+    def _guard(self) -> AbstractContextManager[None]:
+        """Wraps one query of check() so that its failure leaves the snapshot usable."""
+        raise NotImplementedError
+
+    def _insert(self, sql: str, params: tuple[Any, ...], returning: str) -> int | None:
+        """Run an ``INSERT … ON CONFLICT DO NOTHING``; the new row's *returning* column, None if it existed."""
+        raise NotImplementedError
+
+    def _schema_objects(self) -> set[str]:
+        """Names of the tables and indexes in the ledger's database (or schema)."""
+        raise NotImplementedError
+
+    def _run_write(self, body: Callable[[], R]) -> R:
+        """Run *body* in one write transaction (a backend may retry it on a transient conflict)."""
+        try:
+            with self._write():
+                return body()
+        except self._integrity_error as exc:
+            raise InputError(self._source, "a commit that keeps the ledger's constraints", _first_line(exc)) from None
+
+    # ------------------------------------------------------------------ runs
+    def open_run(
+        self, name: str, field: str = "default", meta: dict[str, Any] | None = None, resume: bool = True,
+        *, contiguous: bool = False,
+    ) -> RunInfo:
+        """See :meth:`rowsight.act.ledger.base.Ledger.open_run`."""
+        for what, value in (("run name", name), ("field name", field)):
+            if not isinstance(value, str) or not value:
+                raise InputError(self._source, f"a non-empty {what}", repr(value))
+        meta_json = dumps(meta or {}, "run meta")
+
+        def body() -> RunInfo:
+            row = self._x("SELECT run_id, finished FROM runs WHERE field = ? AND name = ?", (field, name)).fetchone()
+            if row is None:
+                run_id = self._insert(
+                    "INSERT INTO runs (field, name, meta_json, contiguous, finished, created_utc) "
+                    "VALUES (?, ?, ?, ?, 0, ?) ON CONFLICT (field, name) DO NOTHING",
+                    (field, name, meta_json, int(bool(contiguous)), utc_now()),
+                    "run_id",
+                )
+                if run_id is not None:
+                    return RunInfo(run_id, field, name, False, None, None)
+                row = self._x(
+                    "SELECT run_id, finished FROM runs WHERE field = ? AND name = ?", (field, name)
+                ).fetchone()
+            run_id, finished = int(row[0]), int(row[1])
+            last, checkpoint = self._last_and_checkpoint(run_id)
+            if not resume:
+                raise InputError(
+                    self._source, f"a new run name in field {field!r} (resume=False)",
+                    f"existing run {name!r} (id {run_id}, last frame {last})",
+                )
+            if finished:
+                self._x("UPDATE runs SET finished = 0 WHERE run_id = ?", (run_id,))
+            return RunInfo(run_id, field, name, True, last, checkpoint)
+
+        return self._run_write(body)
+
+    def _last_and_checkpoint(self, run_id: int) -> tuple[int | None, dict[str, Any] | None]:
+        last = self._x("SELECT MAX(frame) FROM frames WHERE run_id = ?", (run_id,)).fetchone()[0]
+        row = self._x("SELECT frame, state_json FROM checkpoints WHERE run_id = ?", (run_id,)).fetchone()
+        checkpoint = json.loads(row[1]) if row is not None and last is not None and row[0] == last else None
+        return (None if last is None else int(last)), checkpoint
+
+    def finish_run(self, run_id: int) -> None:
+        """See :meth:`rowsight.act.ledger.base.Ledger.finish_run`."""
+
+        def body() -> None:
+            cur = self._x("UPDATE runs SET finished = 1 WHERE run_id = ?", (int(run_id),))
+            if cur.rowcount != 1:
+                raise InputError(self._source, "the id of a run in this ledger", f"run_id {run_id}")
+
+        self._run_write(body)
+
+    def _run_row(self, run_id: int) -> tuple[str, int, int]:
+        row = self._x("SELECT field, finished, contiguous FROM runs WHERE run_id = ?", (int(run_id),)).fetchone()
+        if row is None:
+            raise InputError(self._source, "the id of a run in this ledger", f"run_id {run_id}")
+        return str(row[0]), int(row[1]), int(row[2])
+
+    # ------------------------------------------------------------------ commit
+    def commit(self, c: FrameCommit) -> CommitResult:
+        """See :meth:`rowsight.act.ledger.base.Ledger.commit`."""
+        if not isinstance(c, FrameCommit):
+            raise InputError(self._source, "a FrameCommit", type(c).__name__)
+        state_json = None if c.checkpoint is None else dumps(c.checkpoint, "FrameCommit.checkpoint")
+        return self._run_write(lambda: self._commit_body(c, state_json))
+
+    def _commit_body(self, c: FrameCommit, state_json: str | None) -> CommitResult:
+        field, finished, contiguous = self._run_row(c.run_id)
+        if finished:
+            raise InputError(self._source, "a commit to an unfinished run", f"run {c.run_id} is finished")
+        last = self._x("SELECT MAX(frame) FROM frames WHERE run_id = ?", (c.run_id,)).fetchone()[0]
+        if last is not None and c.frame <= last:
+            raise InputError(
+                self._source, f"frame numbers that increase within run {c.run_id}", f"frame {c.frame} after {last}"
+            )
+        if last is not None and contiguous and c.frame != last + 1:
+            raise InputError(
+                self._source, f"contiguous frame numbers in run {c.run_id}", f"frame {c.frame} after {last}"
+            )
+        self._x(
+            "INSERT INTO frames (run_id, frame, t_s, x_robot_field_m, y_robot_field_m, yaw_robot_rad, committed_utc) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?)",
+            (c.run_id, c.frame, c.t_s, c.x_robot_field_m, c.y_robot_field_m, c.yaw_robot_rad, utc_now()),
+        )
+        # A valve may only move for a plant this run claimed in an earlier, committed frame.
+        for pid in sorted({e.plant_id for e in c.events}):
+            if self._x(
+                "SELECT 1 FROM treatments WHERE run_id = ? AND plant_id = ? AND frame < ? LIMIT 1",
+                (c.run_id, pid, c.frame),
+            ).fetchone() is None:
+                raise InputError(
+                    self._source,
+                    "valve events for plants this run claimed in an earlier commit (claim, commit, then open)",
+                    f"plant {pid} in frame {c.frame}",
+                )
+        # Upserts and claims go in (plant_id, kind) order, so concurrent writers lock rows in one order.
+        for p in sorted(c.plants, key=lambda p: p.plant_id):
+            self._x(
+                f"INSERT INTO plants (field, {_PLANT_COLS}, run_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+                "ON CONFLICT (field, plant_id) DO UPDATE SET x_field_m = excluded.x_field_m, "
+                "y_field_m = excluded.y_field_m, radius_m = excluded.radius_m, class_id = excluded.class_id, "
+                "last_frame = excluded.last_frame, last_t_s = excluded.last_t_s, run_id = excluded.run_id",
+                (field, p.plant_id, p.x_field_m, p.y_field_m, p.radius_m, p.class_id, p.first_frame,
+                 p.last_frame, p.first_t_s, p.last_t_s, c.run_id),
+            )
+        upserted = {p.plant_id for p in c.plants}
+        ok = [False] * len(c.claims)
+        for i in sorted(range(len(c.claims)), key=lambda i: (c.claims[i].plant_id, c.claims[i].kind)):
+            t = c.claims[i]
+            if t.plant_id not in upserted and self._x(
+                "SELECT 1 FROM plants WHERE field = ? AND plant_id = ?", (field, t.plant_id)
+            ).fetchone() is None:
+                raise InputError(
+                    self._source, "claims for plants in the ledger or in the same commit",
+                    f"plant {t.plant_id} unknown in field {field!r}",
+                )
+            new_id = self._insert(
+                "INSERT INTO treatments (field, plant_id, kind, run_id, frame, t_s, dose_ml, nozzle, "
+                "x_robot_field_m, y_robot_field_m, yaw_robot_rad, status, status_frame) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'planned', ?) "
+                "ON CONFLICT (field, plant_id, kind) DO NOTHING",
+                (field, t.plant_id, t.kind, c.run_id, c.frame, t.t_s, t.dose_ml, t.nozzle,
+                 t.x_robot_field_m, t.y_robot_field_m, t.yaw_robot_rad, c.frame),
+                "treatment_id",
+            )
+            ok[i] = new_id is not None
+        for pid, kind, status in c.status_updates:
+            row = self._x(
+                "SELECT treatment_id, run_id, status FROM treatments WHERE field = ? AND plant_id = ? AND kind = ?",
+                (field, pid, kind),
+            ).fetchone()
+            if row is None or int(row[1]) != c.run_id:
+                got = f"no {kind!r} treatment of plant {pid}" if row is None else (
+                    f"plant {pid}'s {kind!r} treatment belongs to run {row[1]}")
+                raise InputError(self._source, f"status updates for treatments of run {c.run_id}", got)
+            if row[2] == status:
+                continue
+            if row[2] != "planned":
+                raise InputError(
+                    self._source, "a status change from 'planned'", f"plant {pid} {kind!r}: {row[2]!r} -> {status!r}"
+                )
+            self._x("UPDATE treatments SET status = ?, status_frame = ? WHERE treatment_id = ?",
+                    (status, c.frame, row[0]))
+        for seq, e in enumerate(c.events):
+            self._x(
+                "INSERT INTO valve_events (run_id, frame, seq, t_s, nozzle, plant_id, action) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (c.run_id, c.frame, seq, e.t_s, e.nozzle, e.plant_id, e.action),
+            )
+        if state_json is None:
+            self._x("DELETE FROM checkpoints WHERE run_id = ?", (c.run_id,))
+        else:
+            self._x(
+                "INSERT INTO checkpoints (run_id, frame, state_json) VALUES (?, ?, ?) "
+                "ON CONFLICT (run_id) DO UPDATE SET frame = excluded.frame, state_json = excluded.state_json",
+                (c.run_id, c.frame, state_json),
+            )
+        return CommitResult(
+            claimed=tuple(t.plant_id for t, k in zip(c.claims, ok, strict=True) if k),
+            rejected=tuple(t.plant_id for t, k in zip(c.claims, ok, strict=True) if not k),
+        )
+
+    # ------------------------------------------------------------------ reads
+    def last_frame(self, run_id: int) -> int | None:
+        """See :meth:`rowsight.act.ledger.base.Ledger.last_frame`."""
+        self._run_row(run_id)
+        last = self._x("SELECT MAX(frame) FROM frames WHERE run_id = ?", (int(run_id),)).fetchone()[0]
+        return None if last is None else int(last)
+
+    def is_treated(self, field: str, plant_id: int, kind: str) -> bool:
+        """See :meth:`rowsight.act.ledger.base.Ledger.is_treated`."""
+        row = self._x(
+            "SELECT 1 FROM treatments WHERE field = ? AND plant_id = ? AND kind = ? LIMIT 1",
+            (field, int(plant_id), kind),
+        ).fetchone()
+        return row is not None
+
+    def treated_ids(self, field: str, kind: str) -> set[int]:
+        """See :meth:`rowsight.act.ledger.base.Ledger.treated_ids`."""
+        rows = self._x("SELECT plant_id FROM treatments WHERE field = ? AND kind = ?", (field, kind)).fetchall()
+        return {int(r[0]) for r in rows}
+
+    def treatments(self, field: str | None = None, run_id: int | None = None) -> list[Treatment]:
+        """See :meth:`rowsight.act.ledger.base.Ledger.treatments`."""
+        where, params = [], []
+        if field is not None:
+            where.append("field = ?")
+            params.append(field)
+        if run_id is not None:
+            where.append("run_id = ?")
+            params.append(int(run_id))
+        clause = f" WHERE {' AND '.join(where)}" if where else ""
+        rows = self._x(f"SELECT {_TREATMENT_COLS} FROM treatments{clause} ORDER BY treatment_id", tuple(params))
+        return [Treatment(*r) for r in rows.fetchall()]
+
+    def valve_events(self, run_id: int) -> list[ValveEvent]:
+        """See :meth:`rowsight.act.ledger.base.Ledger.valve_events`."""
+        rows = self._x(f"SELECT {_EVENT_COLS} FROM valve_events WHERE run_id = ? ORDER BY event_id", (int(run_id),))
+        return [ValveEvent(*r) for r in rows.fetchall()]
+
+    def plants(self, field: str) -> list[PlantRecord]:
+        """See :meth:`rowsight.act.ledger.base.Ledger.plants`."""
+        rows = self._x(f"SELECT {_PLANT_COLS} FROM plants WHERE field = ? ORDER BY plant_id", (field,))
+        return [PlantRecord(*r) for r in rows.fetchall()]
+
+    def runs(self, field: str | None = None) -> list[RunInfo]:
+        """See :meth:`rowsight.act.ledger.base.Ledger.runs`."""
+        sql = "SELECT run_id, field, name FROM runs"
+        rows = (self._x(sql + " WHERE field = ? ORDER BY run_id", (field,)) if field is not None
+                else self._x(sql + " ORDER BY run_id")).fetchall()
+        out = []
+        for run_id, fld, name in rows:
+            last, checkpoint = self._last_and_checkpoint(int(run_id))
+            out.append(RunInfo(int(run_id), str(fld), str(name), False, last, checkpoint))
+        return out
+
+    # ------------------------------------------------------------------ check
+    def check(self) -> LedgerCheck:
+        """See :meth:`rowsight.act.ledger.base.Ledger.check`."""
+        problems: list[str] = []
+
+        def q(sql: str, params: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+            try:
+                with self._guard():
+                    return [tuple(r) for r in self._x(sql, params).fetchall()]
+            except self._db_error as exc:
+                problems.append(f"query failed ({_first_line(exc)}): {' '.join(sql.split()[:6])} …")
+                return []
+
+        def report(rows: list[Any], line: Callable[[Any], str]) -> None:
+            problems.extend(line(r) for r in rows[:_MAX_LINES])
+            if len(rows) > _MAX_LINES:
+                problems.append(f"… and {len(rows) - _MAX_LINES} more like the last")
+
+        with self._snapshot():
+            counts = self._check_meta(q, problems)
+            report(q("SELECT field, plant_id, kind, COUNT(*) FROM treatments GROUP BY field, plant_id, kind "
+                     "HAVING COUNT(*) > 1 ORDER BY field, plant_id, kind"),
+                   lambda r: f"plant {r[1]} in field {r[0]!r} has {r[3]} {r[2]!r} treatments (at most 1 allowed)")
+            report(q("SELECT t.field, t.plant_id, t.kind FROM treatments t LEFT JOIN plants p "
+                     "ON p.field = t.field AND p.plant_id = t.plant_id WHERE p.plant_id IS NULL"),
+                   lambda r: f"{r[2]!r} treatment of plant {r[1]} in field {r[0]!r}: the plant is not in the ledger")
+            report(q("SELECT t.plant_id, t.run_id, t.field FROM treatments t LEFT JOIN runs r ON r.run_id = t.run_id "
+                     "WHERE r.run_id IS NULL OR r.field <> t.field"),
+                   lambda r: f"treatment of plant {r[0]} names run {r[1]}, which is not a run of field {r[2]!r}")
+            report(q("SELECT t.plant_id, t.run_id, t.frame FROM treatments t LEFT JOIN frames f "
+                     "ON f.run_id = t.run_id AND f.frame = t.frame WHERE f.frame IS NULL"),
+                   lambda r: f"treatment of plant {r[0]} names frame {r[2]} of run {r[1]}, which was never committed")
+            report(q("SELECT run_id, frame, prev FROM (SELECT run_id, frame, LAG(frame) OVER "
+                     "(PARTITION BY run_id ORDER BY frame_seq) AS prev FROM frames) s "
+                     "WHERE prev IS NOT NULL AND frame <= prev ORDER BY run_id"),
+                   lambda r: f"run {r[0]}: frame {r[1]} committed after frame {r[2]} (frames must increase)")
+            report(q("SELECT r.run_id, COUNT(f.frame), MIN(f.frame), MAX(f.frame) FROM runs r JOIN frames f "
+                     "ON f.run_id = r.run_id WHERE r.contiguous = 1 GROUP BY r.run_id "
+                     "HAVING MAX(f.frame) - MIN(f.frame) + 1 <> COUNT(f.frame) ORDER BY r.run_id"),
+                   lambda r: f"contiguous run {r[0]}: {r[1]} frames committed between {r[2]} and {r[3]} (gaps)")
+            for run_id, frame, state, last in q(
+                "SELECT c.run_id, c.frame, c.state_json, (SELECT MAX(f.frame) FROM frames f WHERE f.run_id = c.run_id) "
+                "FROM checkpoints c ORDER BY c.run_id"
+            ):
+                if frame != last:
+                    problems.append(f"run {run_id}: checkpoint of frame {frame}, but last committed frame is {last}")
+                try:
+                    json.loads(state)
+                except (TypeError, ValueError):
+                    problems.append(f"run {run_id}: checkpoint is not valid JSON")
+            report(q("SELECT e.run_id, e.plant_id, COUNT(*) FROM valve_events e WHERE NOT EXISTS "
+                     "(SELECT 1 FROM treatments t WHERE t.run_id = e.run_id AND t.plant_id = e.plant_id) "
+                     "GROUP BY e.run_id, e.plant_id ORDER BY e.run_id, e.plant_id"),
+                   lambda r: f"run {r[0]}: {r[2]} valve event(s) for plant {r[1]}, which this run never claimed")
+            report(q("SELECT t.run_id, t.plant_id, t.kind FROM treatments t WHERE t.status = 'sprayed' AND NOT EXISTS "
+                     "(SELECT 1 FROM valve_events e WHERE e.run_id = t.run_id AND e.plant_id = t.plant_id "
+                     "AND e.action = 'open') ORDER BY t.run_id, t.plant_id"),
+                   lambda r: f"run {r[0]}: plant {r[1]} marked {r[2]!r} 'sprayed' without a valve-open event")
+            report(q("SELECT r.run_id, r.name, COUNT(*) FROM treatments t JOIN runs r ON r.run_id = t.run_id "
+                     "WHERE r.finished = 1 AND t.status = 'planned' GROUP BY r.run_id, r.name ORDER BY r.run_id"),
+                   lambda r: f"finished run {r[0]} ({r[1]!r}) left {r[2]} treatment(s) 'planned' (sprayed or not?)")
+            counts["open_valves"] = self._check_valves(q, problems)
+        return LedgerCheck(ok=not problems, problems=tuple(problems), counts=counts)
+
+    def _check_meta(self, q: Callable[..., list[tuple[Any, ...]]], problems: list[str]) -> dict[str, int]:
+        meta = {str(k): str(v) for k, v in q("SELECT key, value FROM meta")}
+        if meta.get("app") != APP:
+            problems.append(f"meta.app is {meta.get('app')!r}, expected {APP!r}")
+        version = meta.get("schema_version")
+        if version != str(SCHEMA_VERSION):
+            problems.append(f"schema version {version!r}, expected {SCHEMA_VERSION}")
+        try:
+            objects = self._schema_objects()
+        except self._db_error as exc:
+            objects = set()
+            problems.append(f"cannot list the schema: {_first_line(exc)}")
+        missing = [n for n in (*TABLES, *INDEXES) if n not in objects]
+        if missing:
+            problems.append(f"schema objects missing: {', '.join(missing)}")
+        counts: dict[str, int] = {"schema_version": int(version) if version and version.isdigit() else -1}
+        for key, sql in (
+            ("runs", "SELECT COUNT(*) FROM runs"),
+            ("frames", "SELECT COUNT(*) FROM frames"),
+            ("plants", "SELECT COUNT(*) FROM plants"),
+            ("treatments", "SELECT COUNT(*) FROM treatments"),
+            ("valve_events", "SELECT COUNT(*) FROM valve_events"),
+        ):
+            rows = q(sql)
+            counts[key] = int(rows[0][0]) if rows else -1
+        by_status = dict(q("SELECT status, COUNT(*) FROM treatments GROUP BY status"))
+        for status in ("planned", "sprayed", "failed"):
+            counts[status] = int(by_status.pop(status, 0))
+        for status, n in by_status.items():
+            problems.append(f"{n} treatment(s) with unknown status {status!r}")
+        return counts
+
+    def _check_valves(self, q: Callable[..., list[tuple[Any, ...]]], problems: list[str]) -> int:
+        """Pair opens with closes per run and nozzle; returns how many valves are left open."""
+        rows = q("SELECT e.run_id, e.frame, e.nozzle, e.plant_id, e.action, r.finished FROM valve_events e "
+                 "JOIN runs r ON r.run_id = e.run_id ORDER BY e.run_id, e.event_id")
+        open_now: dict[tuple[int, int], tuple[int, int]] = {}  # (run, nozzle) -> (plant, frame)
+        finished: dict[int, int] = {}
+        found: list[str] = []
+        for run_id, frame, nozzle, plant_id, action, fin in rows:
+            finished[run_id] = int(fin)
+            key = (run_id, nozzle)
+            if action == "open":
+                if key in open_now:
+                    p, f = open_now[key]
+                    found.append(f"run {run_id} nozzle {nozzle}: opened for plant {plant_id} in frame {frame} "
+                                 f"while still open for plant {p} (frame {f})")
+                open_now[key] = (plant_id, frame)
+            elif key in open_now:
+                p, _ = open_now.pop(key)
+                if p != plant_id:
+                    found.append(f"run {run_id} nozzle {nozzle}: closed for plant {plant_id} in frame {frame} "
+                                 f"but was open for plant {p}")
+        for (run_id, nozzle), (p, f) in sorted(open_now.items()):
+            if finished.get(run_id):
+                found.append(f"finished run {run_id}: nozzle {nozzle} opened for plant {p} in frame {f} never closed")
+        problems.extend(found[:_MAX_LINES])
+        if len(found) > _MAX_LINES:
+            problems.append(f"… and {len(found) - _MAX_LINES} more valve problems")
+        return len(open_now)
+
+    # ------------------------------------------------------------------ lifetime
+    def close(self) -> None:
+        """See :meth:`rowsight.act.ledger.base.Ledger.close`."""
+        conn, self._conn = self._conn, None
+        if conn is not None:
+            conn.close()
+
+    def __enter__(self) -> SqlLedger:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self._source!r})"
+
+
+@contextmanager
+def nothing() -> Iterator[None]:
+    """A context manager that does nothing (a dialect hook that needs none)."""
+    yield
