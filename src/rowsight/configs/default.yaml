@@ -72,6 +72,7 @@ tracker:
     relocalize_tol_m: 0.02
     lost_patience_frames: 45
     vo_weight: 0.7
+    max_accel_mps2: 3.0
   sort:
     max_age: 1
     min_hits: 3

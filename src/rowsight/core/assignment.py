@@ -71,6 +71,9 @@ def assign(cost: ArrayLike, max_cost: float) -> Assignment:
     valid = np.isfinite(c) & (c <= max_cost)
     if not valid.any():
         return _result(np.zeros((0, 2), dtype=np.int64), n, m)
+    if valid.sum(axis=0).max() <= 1 and valid.sum(axis=1).max() <= 1:
+        # no row or column has a choice: every allowed pair is in the optimum (a common fast path)
+        return _result(np.argwhere(valid).astype(np.int64), n, m)
     # Each row may take one of n "unmatched" columns at the gate cost; a forbidden pair costs more than
     # that, so it is never chosen. The unmatched cost sits a hair above the gate so that a pair costing
     # exactly the gate is matched.

@@ -194,10 +194,9 @@ class Camera:
             return self.project(np.column_stack([xy, np.zeros(len(xy))]))
         H = self._H_raw  # the ground plane's homography; its third row gives the depth in the camera
         p = xy @ H[:, :2].T + H[:, 2]
-        w = p[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            uv = p[:, :2] / w[:, None]
-        uv[w <= 1e-9] = np.nan
+        w = p[:, 2:3]
+        front = w > 1e-9
+        uv = np.divide(p[:, :2], w, out=np.full((len(xy), 2), np.nan), where=front)
         return uv
 
     def undistort_pixels(self, uv_px: ArrayLike) -> NDArray[np.float64]:

@@ -39,7 +39,7 @@ class Tracks:
         xyxy = np.array(self.xyxy, dtype=np.float64).reshape(-1, 4)
         if len(xyxy) != n:
             raise InputError(None, f"Tracks.xyxy of shape ({n}, 4)", f"shape {xyxy.shape}")
-        if len(np.unique(ids)) != n:
+        if n > 1 and not np.all(np.diff(np.sort(ids))):
             raise InputError(None, "unique track ids within a frame", f"ids {sorted(ids.tolist())}")
         if not np.all(np.isfinite(xyxy)):
             raise InputError(None, "finite track boxes", "NaN or inf")

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.assignment import assign
-from rowsight.core.boxes import clip_boxes, touches_border
+from rowsight.core.boxes import touches_border
 from rowsight.core.camera import Camera
 from rowsight.core.detections import Detections
 from rowsight.core.frame import Odometry
@@ -61,6 +61,7 @@ class FieldMapTrackerConfig:
     relocalize_tol_m: float = 0.02
     lost_patience_frames: int = 45
     vo_weight: float = 0.7
+    max_accel_mps2: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,9 @@ class FieldMapTracker:
         relocalize_tol_m: Inlier distance of the global search.
         lost_patience_frames: While lost near mapped plants, new ids are withheld this many frames.
         vo_weight: Weight of image ego-motion against wheel odometry when both are available.
+        max_accel_mps2: Largest change of the robot's speed the motion model accepts per second (also
+            bounds the yaw-rate change, ×4 in rad/s²). Lower resists bad registrations; higher follows
+            abrupt stops.
     """
 
     def __init__(
@@ -133,6 +137,7 @@ class FieldMapTracker:
         relocalize_tol_m: float = 0.02,
         lost_patience_frames: int = 45,
         vo_weight: float = 0.7,
+        max_accel_mps2: float = 3.0,
     ) -> None:
         self.camera = camera
         self.use_images = use_images
@@ -155,6 +160,7 @@ class FieldMapTracker:
         self.relocalize_tol_m = relocalize_tol_m
         self.lost_patience_frames = lost_patience_frames
         self.vo_weight = vo_weight
+        self.max_accel_mps2 = max_accel_mps2
         self.map = PlantMap()
         self.T_field_robot = Pose2D.identity()
         self.sigma_m = 0.0
@@ -255,6 +261,8 @@ class FieldMapTracker:
         full = ~clipped & valid_g
 
         m = self.map
+        if m.n > 64 and (~m.alive[: m.n]).sum() > m.n // 4:
+            m.compact()  # drop dead candidates (rows are renumbered; nothing refers to them across frames)
         rows = np.flatnonzero(m.alive[: m.n])
         # ---- relocalise when the pose is too uncertain for local matching
         lost = False
@@ -318,15 +326,19 @@ class FieldMapTracker:
                     break  # the association cannot change: skip the second pass
                 gate = min(base_gate + 2.0 * (0.005 if n_reg >= 3 else 0.02), self.max_gate_m)
         cand_r, cand_px = project(T_corr, cand)
-        pred_boxes = self._predicted_boxes(cand, cand_px)
-        vis = _visible_fraction(pred_boxes, clip_boxes(pred_boxes, W, H))
+        vis = _visible_fraction(self._predicted_boxes(cand, cand_px), W, H)
+        is_matched = np.zeros(m.n, dtype=bool)
+        is_matched[det_to_row[det_to_row >= 0]] = True
         # plants known only from partial views have uncertain centres: a full view nearby takes them over
-        soft = np.flatnonzero((m.n_pos[cand] == 0) & ~np.isin(cand, det_to_row))
+        soft = np.flatnonzero((m.n_pos[cand] == 0) & ~is_matched[cand])
         free = np.flatnonzero((det_to_row < 0) & full)
         if len(soft) and len(free):
             dist = np.linalg.norm(g_robot[free][:, None, :] - cand_r[soft][None, :, :], axis=2)
-            a = assign(dist, max_cost=self.max_gate_m)
+            # at most half a plant away: a false positive beside the plant must not take it over
+            soft_gate = min(self.max_gate_m, 0.5 * float(np.mean(self._median_size())) * mpp)
+            a = assign(dist, max_cost=soft_gate)
             det_to_row[free[a.rows]] = cand[soft[a.cols]]
+            is_matched[cand[soft[a.cols]]] = True
 
         # ---- pose bookkeeping
         if n_reg >= 3:
@@ -336,50 +348,52 @@ class FieldMapTracker:
         self._blind_frames = 0 if n_reg or source.startswith(("image", "odometry")) else self._blind_frames + 1
         if frame > 1 and (n_reg > 0 or source != "constant-velocity"):
             meas = T_prev.inverse() @ T_corr
-            self._velocity = Pose2D(meas.x_m / dt, meas.y_m / dt, meas.yaw_rad / dt)
+            v = self._velocity
+            # a robot cannot change its speed faster than max_accel_mps2: clamp what one frame may do
+            dv = self.max_accel_mps2 * dt
+            self._velocity = Pose2D(
+                v.x_m + float(np.clip(meas.x_m / dt - v.x_m, -dv, dv)),
+                v.y_m + float(np.clip(meas.y_m / dt - v.y_m, -dv, dv)),
+                v.yaw_rad + float(np.clip(meas.yaw_rad / dt - v.yaw_rad, -4 * dv, 4 * dv)),
+            )
         self.T_field_robot = T_corr
         self.sigma_m = sigma
         if n_reg >= 3:  # track the typical association residual: noisy detectors widen the gate
-            self._residual_m += 0.05 * (float(np.median(match_cost)) - self._residual_m)
+            med_cost = float(np.sort(match_cost)[len(match_cost) // 2])
+            self._residual_m += 0.05 * (med_cost - self._residual_m)
         self._lost_frames = self._lost_frames + 1 if lost else 0
         trusted = n_reg >= 2 or (n_reg >= 1 and sigma < 0.03) or (frame == 1)
 
-        # ---- update matched plants
+        # ---- update matched plants (rows are unique: the assignment is one-to-one)
         g_field = T_corr.apply(g_robot) if n_det else np.zeros((0, 2))
-        matched_rows = det_to_row[det_to_row >= 0]
-        upd_rows: list[int] = []
-        upd_det: list[int] = []
-        for di in np.flatnonzero(det_to_row >= 0):
-            r = det_to_row[di]
-            if full[di]:
-                k = min(m.n_pos[r], self.position_window - 1) + 1
-                m.xy_field_m[r] += (g_field[di] - m.xy_field_m[r]) / k
-                m.n_pos[r] += 1
-                ks = min(m.n_size[r] + 1, max(1, round(1.0 / self.size_smoothing)))
-                if m.n_size[r] == 0:
-                    m.size_px[r] = sizes[di]
-                else:
-                    m.size_px[r] += (sizes[di] - m.size_px[r]) / ks
-                m.n_size[r] += 1
-                upd_rows.append(r)
-                upd_det.append(di)
-            elif m.n_pos[r] == 0:  # only partial views so far: re-infer the centre from the visible edges
-                m.xy_field_m[r] = T_corr.apply(self._inferred_ground(cam, xyxy[di], edges[di], m.size_px[r]))[0]
-            m.hits[r] += 1
-            m.misses[r] = 0
-            m.filled[r] = 0
-            m.last_frame[r] = frame
-
-        if upd_rows:
-            ur, ud = np.asarray(upd_rows), np.asarray(upd_det)
-            proj = cam.ground_to_pixel(T_corr.inverse().apply(m.xy_field_m[ur]))
-            m.offset_px[ur] += self.offset_smoothing * (centers[ud] - proj - m.offset_px[ur])
-        unobserved = rows[m.last_frame[rows] != frame]
-        m.offset_px[unobserved] *= 1.0 - self.offset_smoothing * 0.5
+        mi = np.flatnonzero(det_to_row >= 0)
+        mr = det_to_row[mi]
+        fi, fr = mi[full[mi]], mr[full[mi]]
+        if len(fi):
+            k = np.minimum(m.n_pos[fr], self.position_window - 1) + 1
+            m.xy_field_m[fr] += (g_field[fi] - m.xy_field_m[fr]) / k[:, None]
+            m.n_pos[fr] += 1
+            first = m.n_size[fr] == 0
+            ks = np.minimum(m.n_size[fr] + 1, max(1, round(1.0 / self.size_smoothing)))
+            m.size_px[fr] = np.where(first[:, None], sizes[fi], m.size_px[fr] + (sizes[fi] - m.size_px[fr]) / ks[:, None])
+            m.n_size[fr] += 1
+            proj = cam.ground_to_pixel(T_corr.inverse().apply(m.xy_field_m[fr]))
+            m.offset_px[fr] += self.offset_smoothing * (centers[fi] - proj - m.offset_px[fr])
+        pi = mi[~full[mi]]
+        pr = det_to_row[pi]
+        guess = m.n_pos[pr] == 0  # only partial views so far: re-infer the centre from the visible edges
+        if guess.any():
+            m.xy_field_m[pr[guess]] = T_corr.apply(
+                self._inferred_ground(cam, xyxy[pi[guess]], edges[pi[guess]], m.size_px[pr[guess]]))
+        m.hits[mr] += 1
+        m.misses[mr] = 0
+        m.filled[mr] = 0
+        m.last_frame[mr] = frame
+        m.offset_px[rows[~is_matched[rows]]] *= 1.0 - self.offset_smoothing * 0.5
 
         # ---- misses, in-view counts, tentative deaths
         in_view = cand[vis >= 0.6] if trusted else np.zeros(0, np.int64)
-        missed = in_view[~np.isin(in_view, matched_rows)]
+        missed = in_view[~is_matched[in_view]]
         m.in_view[in_view] += 1
         m.misses[missed] += 1
         dead = missed[(m.ids[missed] < 0) & (m.misses[missed] > self.max_tentative_misses)]
@@ -389,22 +403,26 @@ class FieldMapTracker:
         m.alive[stale] = False
 
         # ---- new candidates from unmatched detections
-        for di in np.flatnonzero((det_to_row < 0) & valid_g):
-            if full[di]:
-                xy = g_field[di]
-                size = sizes[di]
-            else:
-                med = self._median_size()
-                xy = T_corr.apply(self._inferred_ground(cam, xyxy[di], edges[di], med))[0]
-                size = med
+        new = np.flatnonzero((det_to_row < 0) & valid_g)
+        if len(new):
+            med = self._median_size()
+            part = new[~full[new]]
+            xy_new = g_field[new].copy()
+            size_new = sizes[new].astype(np.float64)
+            if len(part):
+                sel = ~full[new]
+                xy_new[sel] = T_corr.apply(self._inferred_ground(cam, xyxy[part], edges[part],
+                                                                 np.tile(med, (len(part), 1))))
+                size_new[sel] = med
             live = np.flatnonzero(m.alive[: m.n])
-            if len(live):
-                dmin = np.linalg.norm(m.xy_field_m[live] - xy, axis=1)
-                close = dmin < self.min_separation_m
-                if close.any():
+            known_xy = m.xy_field_m[live]
+            for k_new, di in enumerate(new):
+                xy = xy_new[k_new]
+                if len(known_xy) and (np.abs(known_xy - xy).max(axis=1) < self.min_separation_m).any() and (
+                        np.linalg.norm(known_xy - xy, axis=1) < self.min_separation_m).any():
                     continue  # a fragment or duplicate of a known plant: never a new one
-            r = m.add(xy, size, frame, position_known=bool(full[di]))
-            det_to_row[di] = r
+                det_to_row[di] = m.add(xy, size_new[k_new], frame, position_known=bool(full[di]))
+                known_xy = np.vstack([known_xy, xy[None]])
 
         # ---- confirm candidates that have been seen enough
         withhold = lost and self._lost_frames <= self.lost_patience_frames
@@ -415,64 +433,49 @@ class FieldMapTracker:
                 m.ids[r] = self._next_id
                 self._next_id += 1
 
-        if m.n > 64 and (~m.alive[: m.n]).sum() > m.n // 4:
-            # compaction renumbers rows: remap this frame's det → row links first
-            old_rows = np.flatnonzero(m.alive[: m.n])
-            remap = np.full(m.n, -1, dtype=np.int64)
-            remap[old_rows] = np.arange(len(old_rows))
-            det_to_row = np.where(det_to_row >= 0, remap[np.maximum(det_to_row, 0)], -1)
-            m.compact()
-
         self.last_pose = PoseEstimate(T_corr, sigma, n_reg, source, lost)
-        return self._report(cam, det_to_row, detections, full, W, H, T_corr, trusted)
+        return self._report(cam, det_to_row, detections, W, H, T_corr, trusted, cand, vis)
 
     # ------------------------------------------------------------------ output
-    def _report(self, cam: Camera, det_to_row: NDArray[np.int64], detections: Detections,
-                full: NDArray[np.bool_], W: int, H: int, T: Pose2D, trusted: bool) -> Tracks:
+    def _report(self, cam: Camera, det_to_row: NDArray[np.int64], detections: Detections, W: int, H: int,
+                T: Pose2D, trusted: bool, cand: NDArray[np.int64], vis: NDArray[np.float64]) -> Tracks:
         m = self.map
         frame = self.frame
         di = np.flatnonzero(det_to_row >= 0)
         rows = det_to_row[di]
         keep = m.ids[rows] >= 0
         di, rows = di[keep], rows[keep]
-        out_rows = list(rows.tolist())
-        out_det = list(di.tolist())
-        if self.fill_missing and trusted:
-            live = np.flatnonzero(m.alive[: m.n])
-            conf = live[(m.ids[live] >= 0) & (m.last_frame[live] != frame) & (m.n_size[live] >= 3)]
-            if len(conf):
-                pr = T.inverse().apply(m.xy_field_m[conf])
-                px = cam.ground_to_pixel(pr)
-                boxes = self._predicted_boxes(conf, px)
-                vis = _visible_fraction(boxes, clip_boxes(boxes, W, H))
-                ratio = m.hits[conf] / np.maximum(m.in_view[conf], 1)
-                ok = ((vis >= 0.6) & (ratio >= self.min_detection_ratio) & (m.filled[conf] < self.max_fill_frames)
-                      & (m.hits[conf] >= self.min_hits + 1))
-                for r in conf[ok]:
-                    m.filled[r] += 1
-                    out_rows.append(int(r))
-                    out_det.append(-1)
-        if not out_rows:
+        d_arr = di.astype(np.int64)
+        r_arr = rows.astype(np.int64)
+        if self.fill_missing and trusted and len(cand):
+            # confirmed plants the detector missed this frame, predicted well inside the image
+            c = cand[(vis >= 0.6) & (m.ids[cand] >= 0) & (m.last_frame[cand] != frame) & (m.n_size[cand] >= 3)]
+            ratio = m.hits[c] / np.maximum(m.in_view[c], 1)
+            c = c[(ratio >= self.min_detection_ratio) & (m.filled[c] < self.max_fill_frames)
+                  & (m.hits[c] >= self.min_hits + 1)]
+            if len(c):
+                m.filled[c] += 1
+                r_arr = np.concatenate([r_arr, c])
+                d_arr = np.concatenate([d_arr, np.full(len(c), -1, dtype=np.int64)])
+        if len(r_arr) == 0:
             return Tracks.empty()
-        r_arr = np.asarray(out_rows, dtype=np.int64)
-        d_arr = np.asarray(out_det, dtype=np.int64)
         xy = m.xy_field_m[r_arr]
         px = cam.ground_to_pixel(T.inverse().apply(xy))
         boxes = self._predicted_boxes(r_arr, px)
         use_det = d_arr >= 0
-        if not self.refine_boxes:
-            refine = np.zeros(len(r_arr), dtype=bool)
-        else:
-            refine = m.n_size[r_arr] >= 3
         det_boxes = detections.xyxy[np.maximum(d_arr, 0)]
-        final = clip_boxes(np.where((use_det & ~refine)[:, None], det_boxes, boxes), W, H)
-        # at the image border the map's box and the detection's partial box are averaged
+        refine = (m.n_size[r_arr] >= 3) if self.refine_boxes else np.zeros(len(r_arr), dtype=bool)
+        final = np.where((use_det & ~refine)[:, None], det_boxes, boxes)
+        # at the image border the detection's partial box is more exact than the map's clipped box
         at_border = use_det & refine & touches_border(det_boxes, W, H, self.border_margin_px)
         final[at_border] = (1 - self.border_blend) * final[at_border] + self.border_blend * det_boxes[at_border]
-        nonempty = (final[:, 2] - final[:, 0] >= 1.0) & (final[:, 3] - final[:, 1] >= 1.0)
+        final[:, 0] = np.clip(final[:, 0], 0, W)
+        final[:, 2] = np.clip(final[:, 2], 0, W)
+        final[:, 1] = np.clip(final[:, 1], 0, H)
+        final[:, 3] = np.clip(final[:, 3], 0, H)
+        sel = (final[:, 2] - final[:, 0] >= 1.0) & (final[:, 3] - final[:, 1] >= 1.0)
         scores = np.where(use_det, detections.scores[np.maximum(d_arr, 0)], 0.5)
         radius = 0.25 * (m.size_px[r_arr, 0] + m.size_px[r_arr, 1]) * cam.metres_per_pixel()
-        sel = nonempty
         return Tracks(
             ids=m.ids[r_arr][sel],
             xyxy=final[sel],
@@ -502,22 +505,24 @@ class FieldMapTracker:
         return np.column_stack([px - half, px + half]) if len(rows) else np.zeros((0, 4))
 
     @staticmethod
-    def _inferred_ground(cam: Camera, box: NDArray[np.float64], edges: NDArray[np.bool_],
-                         size_px: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Ground point of a clipped box's plant, from its unclipped edges and the expected size."""
-        x1, y1, x2, y2 = box
-        left, top, right, bottom = (bool(e) for e in edges)
-        w, h = float(size_px[0]), float(size_px[1])
-        cu, cv = (x1 + x2) / 2, (y1 + y2) / 2
-        if left and not right:
-            cu = x2 - w / 2
-        elif right and not left:
-            cu = x1 + w / 2
-        if top and not bottom:
-            cv = y2 - h / 2
-        elif bottom and not top:
-            cv = y1 + h / 2
-        return cam.pixel_to_ground([[cu, cv]])
+    def _inferred_ground(cam: Camera, boxes: NDArray[np.float64], edges: NDArray[np.bool_],
+                         sizes_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Ground points ``(N, 2)`` of border-cut boxes' plants, from their uncut edges and expected sizes.
+
+        Args:
+            cam: The camera.
+            boxes: ``(N, 4)`` cut boxes.
+            edges: ``(N, 4)`` border flags (left, top, right, bottom).
+            sizes_px: ``(N, 2)`` expected full width and height.
+        """
+        b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+        e = np.asarray(edges, dtype=bool).reshape(-1, 4)
+        wh = np.asarray(sizes_px, dtype=np.float64).reshape(-1, 2)
+        cu = (b[:, 0] + b[:, 2]) / 2
+        cv = (b[:, 1] + b[:, 3]) / 2
+        cu = np.where(e[:, 0] & ~e[:, 2], b[:, 2] - wh[:, 0] / 2, np.where(e[:, 2] & ~e[:, 0], b[:, 0] + wh[:, 0] / 2, cu))
+        cv = np.where(e[:, 1] & ~e[:, 3], b[:, 3] - wh[:, 1] / 2, np.where(e[:, 3] & ~e[:, 1], b[:, 1] + wh[:, 1] / 2, cv))
+        return cam.pixel_to_ground(np.column_stack([cu, cv]))
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
@@ -578,32 +583,31 @@ def _box_cost(det: NDArray[np.float64], edges: NDArray[np.bool_], pred: NDArray[
     K, M = len(det), len(pred)
     if K == 0 or M == 0:
         return np.zeros((K, M))
-    total = np.zeros((K, M))
-    for ax in (0, 1):
-        lo, hi = ax, ax + 2
-        o_lo, o_hi = 1 - ax, 3 - ax  # the other axis
-        d_lo, d_hi = det[:, lo][:, None], det[:, hi][:, None]
-        p_lo, p_hi = pred[:, lo][None, :], pred[:, hi][None, :]
-        cut_lo, cut_hi = edges[:, lo][:, None], edges[:, hi][:, None]
-        centre = np.abs((d_lo + d_hi) - (p_lo + p_hi)) * 0.5
-        size = np.abs((d_hi - d_lo) - (p_hi - p_lo))
-        # a slice cut on the other axis: its extent along this axis is a chord
-        other_cut = (edges[:, o_lo] | edges[:, o_hi])[:, None]
-        other_vis = (det[:, o_hi] - det[:, o_lo])[:, None]
-        other_full = (pred[:, o_hi] - pred[:, o_lo])[None, :]
-        chord = other_cut & (other_vis < 0.5 * other_full)
-        d = np.where(chord, centre, centre + size_weight[None, :] * size)
+    d_lo, d_hi = det[:, None, 0:2], det[:, None, 2:4]  # (K, 1, 2): x and y axes together
+    p_lo, p_hi = pred[None, :, 0:2], pred[None, :, 2:4]  # (1, M, 2)
+    centre = np.abs((d_lo + d_hi) - (p_lo + p_hi)) * 0.5
+    d = centre + size_weight[None, :, None] * np.abs((d_hi - d_lo) - (p_hi - p_lo))
+    if edges.any():
+        cut_lo, cut_hi = edges[:, None, 0:2], edges[:, None, 2:4]
+        # a slice cut on the other axis: its extent along this axis is a chord of the plant
+        cut_any = (cut_lo | cut_hi)[:, :, ::-1]
+        vis_other = (d_hi - d_lo)[:, :, ::-1]
+        full_other = (p_hi - p_lo)[:, :, ::-1]
+        d = np.where(cut_any & (vis_other < 0.5 * full_other), centre, d)
         d = np.where(cut_lo & ~cut_hi, np.abs(d_hi - p_hi), d)
         d = np.where(cut_hi & ~cut_lo, np.abs(d_lo - p_lo), d)
         d = np.where(cut_lo & cut_hi, 0.0, d)
-        total += d
-    return total
+    return d.sum(axis=2)
 
 
-def _visible_fraction(boxes: NDArray[np.float64], clipped: NDArray[np.float64]) -> NDArray[np.float64]:
-    full = np.clip(boxes[:, 2] - boxes[:, 0], 0, None) * np.clip(boxes[:, 3] - boxes[:, 1], 0, None)
-    vis = np.clip(clipped[:, 2] - clipped[:, 0], 0, None) * np.clip(clipped[:, 3] - clipped[:, 1], 0, None)
-    return np.where(full > 0, vis / np.maximum(full, 1e-9), 0.0)
+def _visible_fraction(boxes: NDArray[np.float64], W: int, H: int) -> NDArray[np.float64]:
+    """``(N,)`` fraction of each box's area inside the ``W × H`` image."""
+    w = boxes[:, 2] - boxes[:, 0]
+    h = boxes[:, 3] - boxes[:, 1]
+    vw = np.clip(np.minimum(boxes[:, 2], W) - np.maximum(boxes[:, 0], 0), 0, None)
+    vh = np.clip(np.minimum(boxes[:, 3], H) - np.maximum(boxes[:, 1], 0), 0, None)
+    full = w * h
+    return np.where(full > 0, vw * vh / np.maximum(full, 1e-9), 0.0)
 
 
 TRACKERS.register("fieldmap", config=FieldMapTrackerConfig)(FieldMapTracker)
