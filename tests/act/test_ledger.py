@@ -184,7 +184,8 @@ def test_records_round_trip(ledger: Ledger) -> None:
     t = Treatment(4, "spray", 12.25, 0, 0.8, 3, 10.5, -0.25, math.pi / 3, r.run_id)
     ledger.commit(FrameCommit(r.run_id, 0, 12.25, 10.5, -0.25, math.pi / 3, plants=(plant(4),), claims=(t,)))
     ev = (ValveEvent(12.5, 1, 3, 4, "open"), ValveEvent(12.55, 1, 3, 4, "close"))
-    ledger.commit(FrameCommit(r.run_id, 1, 12.5, 10.6, -0.25, 1.0, events=ev, status_updates=((4, "spray", "sprayed"),)))
+    ledger.commit(FrameCommit(r.run_id, 1, 12.5, 10.6, -0.25, 1.0, events=ev,
+                              status_updates=((4, "spray", "sprayed"),)))
     assert ledger.treatments(run_id=r.run_id) == [Treatment(**{**t.__dict__, "status": "sprayed"})]
     assert ledger.valve_events(r.run_id) == list(ev)
     assert ledger.treatments(field="nope") == [] and ledger.treatments(run_id=r.run_id + 1) == []

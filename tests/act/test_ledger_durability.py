@@ -22,7 +22,8 @@ from rowsight.act.ledger import FrameCommit, PlantRecord, Treatment, ValveEvent,
 led = open_ledger(sys.argv[1])
 run = led.open_run("mid-row", field="f", contiguous=True)
 f = 0 if run.last_frame is None else run.last_frame + 1
-assert run.checkpoint == (None if run.last_frame is None else {"frame": run.last_frame, "next": f * 2, "pad": "x" * 800})
+expected = None if run.last_frame is None else {"frame": run.last_frame, "next": f * 2, "pad": "x" * 800}
+assert run.checkpoint == expected
 print("ready", f, flush=True)
 while True:
     t = 0.1 * f

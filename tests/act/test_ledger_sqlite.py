@@ -124,5 +124,5 @@ def test_reopens_after_an_unclean_shutdown_with_a_wal(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("url", ["sqlite://host/ledger.db", "sqlite:///", "sqlite:///x.db?mode=ro"])
 def test_bad_sqlite_urls(url: str) -> None:
-    with pytest.raises(InputError, match="sqlite:///relative/path.db"):
+    with pytest.raises(InputError, match=r"sqlite:///relative/path\.db"):
         open_ledger(url)

@@ -115,15 +115,21 @@ class SprayRun:
 
 def run_planner(planner: SprayPlanner, poses: PoseTrack, plants: PlantDiscs, *,
                 treated: Callable[[int], bool] | None = None, ledger: set[int] | None = None,
-                frames: range | None = None, noise_m: float = 0.0, seed: int = 0,
-                tracks_fn: Callable[[int, Pose2D], Tracks] | None = None) -> SprayRun:
-    """Drive *planner* over *poses* with a perfect tracker; claims go to *ledger* (a set)."""
+                frames: range | None = None, noise_m: float = 0.0, pose_noise_m: float = 0.0,
+                seed: int = 0, tracks_fn: Callable[[int, Pose2D], Tracks] | None = None) -> SprayRun:
+    """Drive *planner* over *poses* with a perfect tracker; claims go to *ledger* (a set).
+
+    *noise_m* jitters the plant positions the tracker reports, *pose_noise_m* the pose the planner gets
+    (standard deviations per frame, metres; the yaw gets *pose_noise_m* / 1 m radians).
+    """
     ledger = set() if ledger is None else ledger
     rng = np.random.default_rng(seed)
     steps, events, rows = [], [], []
     for k in frames if frames is not None else range(len(poses)):
         pose = Pose2D(poses.x_m[k], poses.y_m[k], poses.yaw_rad[k])
         tracks = tracks_fn(k, pose) if tracks_fn is not None else tracks_in_view(pose, plants, noise_m, rng)
+        if pose_noise_m > 0:
+            pose = Pose2D(*(np.array(pose.as_tuple()) + rng.normal(0.0, pose_noise_m, 3)))
 
         def is_treated(pid: int) -> bool:
             return pid in ledger or (treated is not None and treated(pid))

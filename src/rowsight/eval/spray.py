@@ -450,13 +450,22 @@ def _sample_times(poses: PoseTrack, t0: float, t1: float, geo: BoomGeometry, row
     return np.concatenate(out)
 
 
-def _inside(px: F64, py: F64, x: F64, y: F64, yaw: F64, geo: BoomGeometry, j: int) -> NDArray[np.bool_]:
-    """``(S, C)``: field points (``(C,)`` each) inside nozzle *j*'s footprint at the *S* poses."""
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    dx, dy = px[None, :] - x[:, None], py[None, :] - y[:, None]
-    rx, ry = c * dx + s * dy, -s * dx + c * dy
-    return ((np.abs(rx - geo.x_m[j]) <= 0.5 * geo.length_m[j])
-            & (np.abs(ry - geo.y_m[j]) <= 0.5 * geo.width_m[j]))
+def _covered(cx: F64, cy: F64, px: float, py: float, r: float, x: F64, y: F64, yaw: F64, geo: BoomGeometry,
+             j: int) -> NDArray[np.bool_]:
+    """``(C,)``: disc cells (field centres *cx*, *cy*; disc at *px*, *py* of radius *r*) inside nozzle *j*'s
+    footprint at any of the poses *x*, *y*, *yaw* (``(S,)`` each)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    fx = x + c * geo.x_m[j] - s * geo.y_m[j]
+    fy = y + s * geo.x_m[j] + c * geo.y_m[j]
+    near = np.hypot(fx - px, fy - py) <= r + 0.5 * math.hypot(geo.length_m[j], geo.width_m[j]) + 1e-9
+    out = np.zeros(len(cx), dtype=bool)
+    idx = np.flatnonzero(near)
+    for a in range(0, len(idx), 64):
+        k = idx[a:a + 64]
+        dx, dy = cx[None, :] - fx[k, None], cy[None, :] - fy[k, None]
+        rx, ry = c[k, None] * dx + s[k, None] * dy, -s[k, None] * dx + c[k, None] * dy
+        out |= ((np.abs(rx) <= 0.5 * geo.length_m[j]) & (np.abs(ry) <= 0.5 * geo.width_m[j])).any(axis=0)
+    return out
 
 
 def _footprint_meets_discs(x: F64, y: F64, yaw: F64, geo: BoomGeometry, j: int, plants: PlantDiscs,
@@ -557,10 +566,9 @@ def evaluate_spray_arrays(
         layers = np.zeros(len(cells), dtype=np.int32)
         touched = 0
         for j, x, y, yaw in samples:
-            d = np.hypot(x - px, y - py)
-            if d.min() > reach + r:
+            if np.hypot(x - px, y - py).min() > reach + r:
                 continue
-            cov = _inside(cx, cy, x, y, yaw, geo, j).any(axis=0)
+            cov = _covered(cx, cy, px, py, r, x, y, yaw, geo, j)
             if cov.any():
                 touched += 1
                 layers += cov
@@ -574,7 +582,7 @@ def evaluate_spray_arrays(
                 ts = _sample_times(poses, t0, t1, geo)
                 x, y, yaw = poses.at(ts)
                 for j in range(len(geo)):
-                    potential |= _inside(cx, cy, x, y, yaw, geo, j).any(axis=0)
+                    potential |= _covered(cx, cy, px, py, r, x, y, yaw, geo, j)
             eligible = bool(np.mean(potential) >= eligible_coverage)
         results.append(PlantSprayResult(int(plants.ids[i]), str(plants.kind[i]), coverage, touched, dbl,
                                         dbl > double_tolerance, eligible))

@@ -301,7 +301,7 @@ class Ledger(Protocol):
     """The durable record of plants and treatments; open one with :func:`rowsight.act.ledger.open_ledger`.
 
     One ledger object belongs to one thread. Several processes may write to the same ledger (and field)
-    at once; each plant is still treated at most once per kind per field.
+    at once, each with its own run; each plant is still treated at most once per kind per field.
     """
 
     def open_run(
@@ -360,7 +360,16 @@ class Ledger(Protocol):
         ...
 
     def check(self) -> LedgerCheck:
-        """Check the ledger's own consistency; never raises for a damaged ledger, it reports."""
+        """Check the ledger's own consistency; never raises for a damaged ledger, it reports.
+
+        Checks: ``meta`` (app, schema version) and that every table and index exists (the unique index
+        included); no plant treated twice per kind per field; every treatment's plant, run (of the same
+        field) and frame exist; frames increase in commit order within each run, without gaps in a
+        contiguous run; each checkpoint belongs to its run's last committed frame and is valid JSON;
+        valve events name plants their run claimed; a ``"sprayed"`` treatment has a valve-open event;
+        per run and nozzle, no second open before the close, a close names the opened plant, and a
+        finished run has every valve closed and no treatment left ``"planned"``.
+        """
         ...
 
     def close(self) -> None:

@@ -38,8 +38,10 @@ FIELD_CRS: dict[str, Any] = {
 
 
 def treatment_rows(ledger: Ledger, field: str | None = None, run_id: int | None = None) -> list[dict[str, Any]]:
-    """One dict per treatment (keys :data:`COLUMNS`), in claim order; a plant missing from the ledger
-    gives NaN position, radius and class."""
+    """One dict per treatment (keys :data:`COLUMNS`), ordered by frame, run, plant id and kind.
+
+    A plant missing from the ledger (see :meth:`Ledger.check`) gives NaN position and radius, no class.
+    """
     runs = {r.run_id: r for r in ledger.runs(field)}
     if run_id is not None and run_id not in runs:
         raise InputError(None, f"a run id of the ledger{'' if field is None else f' in field {field!r}'}",

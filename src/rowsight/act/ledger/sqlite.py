@@ -21,9 +21,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 from urllib.parse import unquote, urlsplit
 
-import rowsight
 from rowsight.act.ledger.schema import classify, ddl, meta_rows
-from rowsight.act.ledger.sql import SqlLedger, nothing, utc_now
+from rowsight.act.ledger.sql import SqlLedger, nothing, rowsight_version, utc_now
 from rowsight.core.errors import InputError, RowsightError
 
 R = TypeVar("R")
@@ -97,7 +96,9 @@ def probe(path: Path) -> str:
     if not head:
         return "new"
     if len(head) < 100 or not head.startswith(SQLITE_MAGIC):
-        raise InputError(path, "an SQLite rowsight ledger", "a file that is not an SQLite database (file is not a database)")
+        raise InputError(
+            path, "an SQLite rowsight ledger", "a file that is not an SQLite database (file is not a database)"
+        )
     try:
         return _inspect(path, immutable=True)
     except sqlite3.DatabaseError as exc:
@@ -160,7 +161,7 @@ class SqliteLedger(SqlLedger):
             for stmt in ddl(pk="INTEGER PRIMARY KEY AUTOINCREMENT", int_type="INTEGER", real="REAL"):
                 self._conn.execute(stmt)
             self._conn.executemany(
-                "INSERT INTO meta (key, value) VALUES (?, ?)", meta_rows(utc_now(), rowsight.__version__)
+                "INSERT INTO meta (key, value) VALUES (?, ?)", meta_rows(utc_now(), rowsight_version())
             )
         elif probed == "new":  # another process created it meanwhile: check what it wrote
             problem = _integrity(self._conn)

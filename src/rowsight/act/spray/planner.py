@@ -27,7 +27,7 @@ Rules
     * **Stopping**: while ``|vx| < min_speed_mps`` every valve closes (as soon as the close latency
       allows) rather than spraying in place. The footprint each valve had when it closed is remembered; on
       resuming in the same direction the valve reopens only when its footprint has moved off that patch
-      (``length - resume_gap_m`` away), so the part of a plant sprayed before the stop is not sprayed
+      (its trailing edge ``resume_gap_m`` past the patch's leading edge), so the part of a plant sprayed before the stop is not sprayed
       again and the rest is.
     * **Reversal**: when the sign of ``vx`` changes, plants whose pass had begun are finished as they are
       (reported in ``interrupted``: driving back would take the footprint over their sprayed part first),
@@ -133,8 +133,10 @@ class SprayPlannerConfig:
     lookahead_s: float = 1.0
     resolution_s: float = 0.002
     min_speed_mps: float = 0.05
-    speed_window_s: float = 0.1
-    resume_gap_m: float = 0.002
+    speed_window_s: float = 0.15
+    accel_horizon_s: float = 0.2
+    resume_gap_m: float = 0.001
+    reverse_confirm_m: float = 0.01
     default_radius_m: float = 0.05
     memory_m: float = 10.0
     treat_once: bool = True
@@ -173,6 +175,7 @@ class _Grid:
     x: F64
     y: F64
     yaw: F64
+    v: F64  # predicted forward speed, m/s
     cos: F64 = field(init=False)
     sin: F64 = field(init=False)
 
@@ -198,11 +201,17 @@ class SprayPlanner:
             patches earlier; costs compute.
         resolution_s: Time grid step, seconds. Ground times are exact to this; smaller costs compute.
         min_speed_mps: Below this ground speed the robot counts as stopped and every valve closes.
-        speed_window_s: Poses of this recent stretch are fitted for the speed estimate. Longer smooths pose
-            noise but lags when the robot accelerates.
+        speed_window_s: Poses of this recent stretch are fitted (quadratic in time) for the speed and
+            acceleration estimate. Longer smooths pose noise but follows changes of acceleration later.
+        accel_horizon_s: The estimated forward acceleration is extrapolated this far ahead, then the speed
+            is held; 0 gives a constant-velocity model. It removes the lag of valve timing when starting
+            and braking (the seam after a stop).
         resume_gap_m: After a stop, a valve reopens this far past the patch it sprayed before stopping.
             Raising it avoids spraying a strip twice when the pose is noisy, leaving a strip of that width
             unsprayed instead.
+        reverse_confirm_m: A change of direction counts only once the robot has driven this far back from
+            the farthest point it reached; until then it counts as stopped (valves closed). Raising it
+            makes pose noise at standstill less likely to end the passes of plants under the boom.
         default_radius_m: Plant radius when the tracks carry no ``data["radius_m"]``, metres.
         memory_m: Plants farther than this from the robot are forgotten, metres.
         treat_once: ``False`` gives the every-detection baseline (no ledger, re-spray every pass).
@@ -216,8 +225,10 @@ class SprayPlanner:
         lookahead_s: float = 1.0,
         resolution_s: float = 0.002,
         min_speed_mps: float = 0.05,
-        speed_window_s: float = 0.1,
-        resume_gap_m: float = 0.002,
+        speed_window_s: float = 0.15,
+        accel_horizon_s: float = 0.2,
+        resume_gap_m: float = 0.001,
+        reverse_confirm_m: float = 0.01,
         default_radius_m: float = 0.05,
         memory_m: float = 10.0,
         treat_once: bool = True,
@@ -232,20 +243,24 @@ class SprayPlanner:
              " (latency + min pulse + 0.1 s)"),
             ("min_speed_mps", min_speed_mps > 0, "> 0"),
             ("speed_window_s", speed_window_s >= 0, ">= 0"),
+            ("accel_horizon_s", accel_horizon_s >= 0, ">= 0"),
             ("resume_gap_m", resume_gap_m >= 0, ">= 0"),
+            ("reverse_confirm_m", reverse_confirm_m >= 0, ">= 0"),
             ("default_radius_m", default_radius_m > 0, "> 0"),
             ("memory_m", memory_m > 0, "> 0"),
         )
         values = {"margin_m": margin_m, "resolution_s": resolution_s, "lookahead_s": lookahead_s,
-                  "min_speed_mps": min_speed_mps, "speed_window_s": speed_window_s,
-                  "resume_gap_m": resume_gap_m, "default_radius_m": default_radius_m, "memory_m": memory_m}
+                  "min_speed_mps": min_speed_mps, "speed_window_s": speed_window_s, "accel_horizon_s": accel_horizon_s,
+                  "resume_gap_m": resume_gap_m, "reverse_confirm_m": reverse_confirm_m,
+                  "default_radius_m": default_radius_m, "memory_m": memory_m}
         for name, ok, what in checks:
             if not ok:
                 raise InputError(None, f"SprayPlanner {name} {what}", repr(values[name]))
         self.boom = boom
         self.config = SprayPlannerConfig(
             kind, float(margin_m), float(lookahead_s), float(resolution_s), float(min_speed_mps),
-            float(speed_window_s), float(resume_gap_m), float(default_radius_m), float(memory_m),
+            float(speed_window_s), float(accel_horizon_s), float(resume_gap_m), float(reverse_confirm_m), float(default_radius_m),
+            float(memory_m),
             bool(treat_once),
         )
         self.kind = kind
@@ -267,6 +282,7 @@ class SprayPlanner:
         self._valves: list[_Valve] = [_Valve() for _ in self.boom.nozzles]
         self._zones: list[_Zone] = []
         self._direction = 0
+        self._apex: tuple[float, float, float] | None = None
         self._frame_dt = _DEFAULT_FRAME_DT_S
 
     # ------------------------------------------------------------------------------------------ public
@@ -308,35 +324,52 @@ class SprayPlanner:
         if len(self._hist) >= 2:
             dts = np.diff([h[0] for h in self._hist[-11:]])
             self._frame_dt = float(np.median(dts))
-        vx, vy, w = self._twist(speed_mps)
+        vx, vy, w, ax = self._twist(speed_mps)
         self._remember(tracks)
 
         moving = abs(vx) >= cfg.min_speed_mps
         interrupted: list[int] = []
-        if moving:
-            d = 1 if vx > 0 else -1
-            if self._direction != 0 and d != self._direction:
-                interrupted = self._reverse(t_s)
-            self._direction = d
+        d = 1 if vx > 0 else -1
+        if self._direction == 0 or self._apex is None:
+            if moving:
+                self._direction, self._apex = d, (pose.x_m, pose.y_m, pose.yaw_rad)
+        else:
+            px, py, pth = self._apex
+            progress = self._direction * ((pose.x_m - px) * math.cos(pth) + (pose.y_m - py) * math.sin(pth))
+            if progress > 0:
+                self._apex = (pose.x_m, pose.y_m, pose.yaw_rad)
+            if moving and d != self._direction:
+                if progress < -cfg.reverse_confirm_m:
+                    interrupted = self._reverse(t_s)
+                    self._direction, self._apex = d, (pose.x_m, pose.y_m, pose.yaw_rad)
+                else:
+                    moving = False  # not yet a confirmed reversal: hold still
         self._refine_zones()
 
-        grid = self._predict(t_s, pose, vx, vy, w)
+        grid = self._predict(t_s, pose, vx, vy, w, ax)
         cand = self._candidates(pose, vx)
         want_ids, forbid_ids = self._classify(cand, is_treated)
         W = self._intersections(grid, want_ids, cfg.margin_m)  # (P, N, K)
+        core = self._intersections(grid, want_ids, 0.0).any(axis=0) if want_ids else None  # (N, K)
         F = self._intersections(grid, forbid_ids, 0.0)
         forbid = F.any(axis=0) if len(forbid_ids) else np.zeros((len(self.boom), len(grid.t)), bool)
         forbid |= self._zone_mask(grid)
         want = W.any(axis=0) if len(want_ids) else np.zeros_like(forbid)
+        under = want.copy()  # a planned disc is under the footprint (before the speed rules)
         if not moving:
             forbid[:] = True
+        else:  # no spraying where the robot is predicted to come to rest (braking to a stop)
+            slow = np.abs(grid.v) < cfg.min_speed_mps
+            want &= ~slow[None, :]
+            if core is not None:
+                core &= ~slow[None, :]
 
         t_next = t_s + self._frame_dt
         events: list[ValveCommand] = []
         stretches: list[list[tuple[float, float]]] = []
         for j in range(len(self.boom)):
             ev, st = self._plan_valve(j, grid, want[j], forbid[j], W[:, j] if len(want_ids) else None,
-                                      want_ids, t_s, t_next, moving)
+                                      None if core is None else core[j], under[j], want_ids, t_s, t_next)
             events += ev
             stretches.append(st)
         claims = self._claim_and_start(grid, W, want_ids, stretches, t_next)
@@ -373,25 +406,34 @@ class SprayPlanner:
         return self._valves[self.boom.indices.index(nozzle)].open
 
     # -------------------------------------------------------------------------------------- estimation
-    def _twist(self, speed_mps: float | None) -> tuple[float, float, float]:
-        """Robot-frame velocity ``(vx, vy)`` (m/s) and heading rate (rad/s) from the recent poses."""
+    def _twist(self, speed_mps: float | None) -> tuple[float, float, float, float]:
+        """Robot-frame velocity ``vx, vy`` (m/s), heading rate (rad/s) and forward acceleration (m/s²) now.
+
+        Least squares over the poses of the last ``speed_window_s``: positions quadratic in time when there
+        are at least four poses (velocity at the newest pose, no lag while accelerating), else linear;
+        heading linear.
+        """
         h = self._hist
         t_now = h[-1][0]
         if len(h) < 2:
-            return (float(speed_mps) if speed_mps is not None else 0.0), 0.0, 0.0
+            return (float(speed_mps) if speed_mps is not None else 0.0), 0.0, 0.0, 0.0
         sel = [e for e in h if e[0] >= t_now - self.config.speed_window_s - 1e-9]
         if len(sel) < 2:
             sel = h[-2:]
         a = np.asarray(sel)
-        t = a[:, 0] - a[:, 0].mean()
+        t = a[:, 0] - t_now
         yaw = a[-1, 3] + np.asarray([math.remainder(v - a[-1, 3], math.tau) for v in a[:, 3]])
-        den = float(np.dot(t, t))
-        vxf, vyf, w = (float(np.dot(t, col - col.mean()) / den) for col in (a[:, 1], a[:, 2], yaw))
+        deg = 2 if len(a) >= 4 else 1
+        V = np.vander(t, deg + 1, increasing=True)  # columns 1, t[, t²]
+        cx, cy = (np.linalg.lstsq(V, col, rcond=None)[0] for col in (a[:, 1], a[:, 2]))
+        tc = t - t.mean()
+        w = float(np.dot(tc, yaw - yaw.mean()) / np.dot(tc, tc))
         c, s = math.cos(a[-1, 3]), math.sin(a[-1, 3])
-        vx, vy = c * vxf + s * vyf, -s * vxf + c * vyf
+        vx, vy = c * cx[1] + s * cy[1], -s * cx[1] + c * cy[1]
+        ax = 2.0 * (c * cx[2] + s * cy[2]) if deg == 2 else 0.0
         if speed_mps is not None:
             vx = float(speed_mps)
-        return vx, vy, w
+        return float(vx), float(vy), w, float(ax)
 
     def _remember(self, tracks: Tracks) -> None:
         n = len(tracks)
@@ -441,7 +483,9 @@ class SprayPlanner:
             z.final = True
 
     # ------------------------------------------------------------------------------------- prediction
-    def _predict(self, t_s: float, pose: Pose2D, vx: float, vy: float, w: float) -> _Grid:
+    def _predict(self, t_s: float, pose: Pose2D, vx: float, vy: float, w: float, ax: float) -> _Grid:
+        """Robot poses on the time grid: constant twist, plus the forward acceleration for the first
+        ``accel_horizon_s`` (never past a standstill)."""
         cfg = self.config
         k = int(round(cfg.lookahead_s / cfg.resolution_s))
         tau = np.arange(k + 1) * cfg.resolution_s
@@ -451,8 +495,16 @@ class SprayPlanner:
         s2 = 0.5 * a * tau * np.sinc(a / (2.0 * math.pi)) ** 2
         bx = s1 * vx - s2 * vy
         by = s2 * vx + s1 * vy
+        t_acc = cfg.accel_horizon_s
+        if ax * vx < 0:
+            t_acc = min(t_acc, abs(vx / ax))
+        v = np.full(len(tau), vx)
+        if t_acc > 0 and ax != 0:
+            ta = np.minimum(tau, t_acc)
+            bx = bx + ax * (0.5 * ta * ta + ta * (tau - ta))
+            v = v + ax * ta
         c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        return _Grid(t_s + tau, pose.x_m + c * bx - s * by, pose.y_m + s * bx + c * by, pose.yaw_rad + a)
+        return _Grid(t_s + tau, pose.x_m + c * bx - s * by, pose.y_m + s * bx + c * by, pose.yaw_rad + a, v)
 
     def _candidates(self, pose: Pose2D, vx: float) -> list[int]:
         reach = self._boom_reach_m + abs(vx) * self.config.lookahead_s + self.config.margin_m + 0.1
@@ -490,14 +542,14 @@ class SprayPlanner:
         return u * u + v * v <= (rad * rad)[:, None, None]
 
     def _zone_mask(self, grid: _Grid) -> NDArray[np.bool_]:
-        """``(N, K)``: nozzle *n*'s footprint still covers its stop patch (minus ``resume_gap_m``)."""
+        """``(N, K)``: nozzle *n*'s footprint still overlaps its stop patch (plus ``resume_gap_m``)."""
         out = np.zeros((len(self.boom), len(grid.t)), dtype=bool)
         keep = []
         for z in self._zones:
             j = self.boom.indices.index(z.nozzle)
             rx, ry = grid.to_robot(np.array([[z.x, z.y]]))
             dx, dy = np.abs(rx[0] - self._nx[j]), np.abs(ry[0] - self._ny[j])
-            out[j] |= (dx < 2.0 * self._hl[j] - self.config.resume_gap_m) & (dy < self._hw[j])
+            out[j] |= (dx < 2.0 * self._hl[j] + self.config.resume_gap_m) & (dy < self._hw[j])
             if dx[0] <= 4.0 * self._hl[j] + 0.05:  # forget patches the footprint has left behind
                 keep.append(z)
         self._zones = keep
@@ -521,7 +573,8 @@ class SprayPlanner:
 
     def _plan_valve(
         self, j: int, grid: _Grid, want: NDArray[np.bool_], forbid: NDArray[np.bool_],
-        W: NDArray[np.bool_] | None, want_ids: list[int], t_s: float, t_next: float, moving: bool,
+        W: NDArray[np.bool_] | None, core: NDArray[np.bool_] | None, under: NDArray[np.bool_],
+        want_ids: list[int], t_s: float, t_next: float,
     ) -> tuple[list[ValveCommand], list[tuple[float, float]]]:
         """Events due before *t_next* for valve *j* and its committed open stretches (ground times)."""
         b, cfg, v = self.boom, self.config, self._valves[j]
@@ -550,6 +603,8 @@ class SprayPlanner:
             if fixed:
                 bound = fixed[-1][1] + gap_n
         runs = self._merge(fixed, forbid, gap_n)
+        # a new pulse must meet a plant's own disc, not only its margin (no pulse over bare soil)
+        runs = [r for r in runs if (v.open and r[0] == 0) or (core is not None and core[r[0]:r[1]].any())]
 
         events: list[ValveCommand] = []
         stretches: list[tuple[float, float]] = []
@@ -574,7 +629,8 @@ class SprayPlanner:
             events.append(ValveCommand(tc, tc - lc, nozzle, self._pulse_plant(W, want_ids, a, e, False),
                                        "close"))
             is_open, t_close = False, tc
-            if not moving and self.config.treat_once:
+            i_close = min(int(np.searchsorted(grid.t, tc - 1e-12)), k - 1)
+            if self.config.treat_once and under[i_close]:  # cut short over a plant: remember the patch
                 self._add_zone(nozzle, j, grid, tc)
         if is_open and not stretches:  # an open valve always has the run starting now
             stretches.append((t_open, math.inf))
@@ -665,6 +721,7 @@ class SprayPlanner:
             "history": [list(h) for h in self._hist],
             "frame_dt_s": self._frame_dt,
             "direction": self._direction,
+            "apex": None if self._apex is None else list(self._apex),
             "plants": [[pid, p.x, p.y, p.r, p.status, p.t_first] for pid, p in self._plants.items()],
             "valves": [[v.open, num(v.t_open), num(v.t_close)] for v in self._valves],
             "zones": [[z.nozzle, z.t_s, z.x, z.y, z.final] for z in self._zones],
@@ -690,6 +747,8 @@ class SprayPlanner:
         self._hist = [(float(a), float(b), float(c), float(d)) for a, b, c, d in state["history"]]
         self._frame_dt = float(state["frame_dt_s"])
         self._direction = int(state["direction"])
+        apex = state.get("apex")
+        self._apex = None if apex is None else (float(apex[0]), float(apex[1]), float(apex[2]))
         self._plants = {
             int(pid): _Plant(float(x), float(y), float(r), str(st), None if tf is None else float(tf))
             for pid, x, y, r, st, tf in state["plants"]
