@@ -23,11 +23,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from peers import PEERS, _pin_one_core, run_peer, run_rowsight  # noqa: E402
-
-from rowsight.eval.mot import evaluate_mot  # noqa: E402
-from rowsight.io.mot import read_mot  # noqa: E402
-from rowsight.sim.replay import ReplayNoise, replay_detections  # noqa: E402
+from peers import PEERS, _pin_one_core, run_peer, run_rowsight
+from rowsight.eval.mot import evaluate_mot
+from rowsight.io.mot import read_mot
+from rowsight.sim.replay import ReplayNoise, replay_detections
 
 OURS = ("fieldmap", "lettucetrack", "sort")
 

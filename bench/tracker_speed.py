@@ -27,13 +27,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from peers import PEERS, _pin_one_core, run_peer, run_rowsight  # noqa: E402
-
-from rowsight.apps.detect import detections_to_records  # noqa: E402
-from rowsight.io.mot import SeqInfo, read_mot, write_mot, write_seqinfo  # noqa: E402
-from rowsight.sim.replay import ReplayNoise, replay_detections  # noqa: E402
-from rowsight.sim.topdown import TopDownSimulator, gt_records  # noqa: E402
-from rowsight.track.base import create_tracker  # noqa: E402
+from peers import PEERS, _pin_one_core, run_peer, run_rowsight
+from rowsight.apps.detect import detections_to_records
+from rowsight.io.mot import SeqInfo, read_mot, write_mot, write_seqinfo
+from rowsight.sim.replay import ReplayNoise, replay_detections
+from rowsight.sim.topdown import TopDownSimulator, gt_records
+from rowsight.track.base import create_tracker
 
 
 def _stats(lat_s: np.ndarray) -> dict[str, float]:
@@ -112,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     fm = det_only["fieldmap"]["fps"]
     for name, s in det_only.items():
         if "fps" in s:
-            lines.append(f"| {name} | {s['median_ms']:.3f} | {s['p99_ms']:.3f} | {s['fps']:.0f} | {fm / s['fps']:.2f} |")
+            ratio = fm / s["fps"]
+            lines.append(f"| {name} | {s['median_ms']:.3f} | {s['p99_ms']:.3f} | {s['fps']:.0f} | {ratio:.2f} |")
         else:
             lines.append(f"| {name} | — | — | {s['status']} | — |")
     w = out["with_images"]
