@@ -92,7 +92,9 @@ def id_map(tracker, dets: dict[int, Detections]) -> dict[int, list[int]]:
     seen: dict[int, list[int]] = {}
     for f in sorted(dets):
         t = tracker.update(dets[f])
-        for g, i in zip(dets[f].data["gt_id"][t.det_index].tolist(), t.ids.tolist(), strict=True):
+        real = t.det_index >= 0  # boxes a tracker predicted without a detection carry no ground-truth id
+        gt_ids = dets[f].data["gt_id"][t.det_index[real]].tolist()
+        for g, i in zip(gt_ids, t.ids[real].tolist(), strict=True):
             if g >= 0 and i not in seen.setdefault(g, []):
                 seen[g].append(i)
     return seen

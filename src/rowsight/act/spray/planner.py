@@ -358,11 +358,10 @@ class SprayPlanner:
         under = want.copy()  # a planned disc is under the footprint (before the speed rules)
         if not moving:
             forbid[:] = True
-        else:  # no spraying where the robot is predicted to come to rest (braking to a stop)
-            slow = np.abs(grid.v) < cfg.min_speed_mps
-            want &= ~slow[None, :]
-            if core is not None:
-                core &= ~slow[None, :]
+        else:  # no spraying where the robot is predicted to come to rest (braking to a stop) ...
+            want &= (np.abs(grid.v) >= cfg.min_speed_mps)[None, :]
+            if core is not None:  # ... and a pulse must reach a disc well before: stops come early
+                core &= (np.abs(grid.v) >= 2.0 * cfg.min_speed_mps)[None, :]
 
         t_next = t_s + self._frame_dt
         events: list[ValveCommand] = []

@@ -114,7 +114,13 @@ class PlantMap:
     def state(self) -> dict[str, list[Any]]:
         """Plain lists of every live row (for checkpoints)."""
         keep = np.flatnonzero(self.alive[: self.n])
-        return {name: getattr(self, name)[keep].tolist() for name in self._FIELDS}
+        out: dict[str, list[Any]] = {}
+        for name in self._FIELDS:
+            arr = getattr(self, name)[keep]
+            if arr.dtype.kind == "f":  # JSON has no NaN: unknown values become null
+                arr = np.where(np.isnan(arr), None, arr.astype(object))
+            out[name] = arr.tolist()
+        return out
 
     @classmethod
     def from_state(cls, state: dict[str, list[Any]]) -> PlantMap:

@@ -30,6 +30,7 @@ from rowsight.core.tracks import Tracks
 from rowsight.core.transforms import Pose2D
 from rowsight.track.base import TRACKERS
 from rowsight.track.egomotion import EgoMotion, ImageEgoMotion, odometry_delta
+from rowsight.track.fieldmap.geometry import border_flags, box_cost, inferred_ground, translate_fit, visible_fraction
 from rowsight.track.fieldmap.plant_map import PlantMap
 from rowsight.track.fieldmap.relocalize import relocalize
 from rowsight.track.registration import fit_rigid_2d
@@ -251,10 +252,10 @@ class FieldMapTracker:
         # a box is cut by the border when it reaches within the margin (widened for noisy detectors), or
         # when it is near the border and much smaller than a typical plant along the border's normal
         margin = max(self.border_margin_px, self._residual_m / cam.metres_per_pixel())
-        edges = _border_flags(xyxy, W, H, margin)
+        edges = border_flags(xyxy, W, H, margin)
         if n_det and self.map.n:
             med = self._median_size()
-            near = _border_flags(xyxy, W, H, 3.0 * margin)
+            near = border_flags(xyxy, W, H, 3.0 * margin)
             small_x, small_y = sizes[:, 0] < 0.7 * med[0], sizes[:, 1] < 0.7 * med[1]
             edges = edges | (near & np.column_stack([small_x, small_y, small_x, small_y]))
         clipped = edges.any(axis=1) if n_det else np.zeros(0, bool)
@@ -300,7 +301,7 @@ class FieldMapTracker:
                 _, cand_px = project(T_corr, cand)
                 pred = self._predicted_boxes(cand, cand_px)
                 sw = np.where(m.n_size[cand] >= 3, 0.25, 0.0)
-                cost = _box_cost(xyxy, edges, pred, sw) * mpp
+                cost = box_cost(xyxy, edges, pred, sw) * mpp
                 cost[~valid_g] = np.inf
                 # confirmed plants are preferred over tentatives at equal cost
                 cost = cost + np.where(m.ids[cand] >= 0, 0.0, 0.25 * self.gate_m)[None, :]
@@ -320,13 +321,13 @@ class FieldMapTracker:
                 if n_reg >= 3:
                     T_corr = fit_rigid_2d(src_pts, dst_pts, w)
                 else:  # one or two plants: fit the translation, keep the predicted heading
-                    T_corr = _translate_fit(T_pred, src_pts, dst_pts, w)
+                    T_corr = translate_fit(T_pred, src_pts, dst_pts, w)
                 moved = math.hypot(T_corr.x_m - T_before.x_m, T_corr.y_m - T_before.y_m)
                 if moved + abs(T_corr.yaw_rad - T_before.yaw_rad) * 0.6 < 0.2 * self.gate_m:
                     break  # the association cannot change: skip the second pass
                 gate = min(base_gate + 2.0 * (0.005 if n_reg >= 3 else 0.02), self.max_gate_m)
         cand_r, cand_px = project(T_corr, cand)
-        vis = _visible_fraction(self._predicted_boxes(cand, cand_px), W, H)
+        vis = visible_fraction(self._predicted_boxes(cand, cand_px), W, H)
         is_matched = np.zeros(m.n, dtype=bool)
         is_matched[det_to_row[det_to_row >= 0]] = True
         # plants known only from partial views have uncertain centres: a full view nearby takes them over
@@ -375,7 +376,8 @@ class FieldMapTracker:
             m.n_pos[fr] += 1
             first = m.n_size[fr] == 0
             ks = np.minimum(m.n_size[fr] + 1, max(1, round(1.0 / self.size_smoothing)))
-            m.size_px[fr] = np.where(first[:, None], sizes[fi], m.size_px[fr] + (sizes[fi] - m.size_px[fr]) / ks[:, None])
+            ema = m.size_px[fr] + (sizes[fi] - m.size_px[fr]) / ks[:, None]
+            m.size_px[fr] = np.where(first[:, None], sizes[fi], ema)
             m.n_size[fr] += 1
             proj = cam.ground_to_pixel(T_corr.inverse().apply(m.xy_field_m[fr]))
             m.offset_px[fr] += self.offset_smoothing * (centers[fi] - proj - m.offset_px[fr])
@@ -384,7 +386,7 @@ class FieldMapTracker:
         guess = m.n_pos[pr] == 0  # only partial views so far: re-infer the centre from the visible edges
         if guess.any():
             m.xy_field_m[pr[guess]] = T_corr.apply(
-                self._inferred_ground(cam, xyxy[pi[guess]], edges[pi[guess]], m.size_px[pr[guess]]))
+                inferred_ground(cam, xyxy[pi[guess]], edges[pi[guess]], m.size_px[pr[guess]]))
         m.hits[mr] += 1
         m.misses[mr] = 0
         m.filled[mr] = 0
@@ -411,7 +413,7 @@ class FieldMapTracker:
             size_new = sizes[new].astype(np.float64)
             if len(part):
                 sel = ~full[new]
-                xy_new[sel] = T_corr.apply(self._inferred_ground(cam, xyxy[part], edges[part],
+                xy_new[sel] = T_corr.apply(inferred_ground(cam, xyxy[part], edges[part],
                                                                  np.tile(med, (len(part), 1))))
                 size_new[sel] = med
             live = np.flatnonzero(m.alive[: m.n])
@@ -504,29 +506,14 @@ class FieldMapTracker:
         half = size * 0.5
         return np.column_stack([px - half, px + half]) if len(rows) else np.zeros((0, 4))
 
-    @staticmethod
-    def _inferred_ground(cam: Camera, boxes: NDArray[np.float64], edges: NDArray[np.bool_],
-                         sizes_px: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Ground points ``(N, 2)`` of border-cut boxes' plants, from their uncut edges and expected sizes.
-
-        Args:
-            cam: The camera.
-            boxes: ``(N, 4)`` cut boxes.
-            edges: ``(N, 4)`` border flags (left, top, right, bottom).
-            sizes_px: ``(N, 2)`` expected full width and height.
-        """
-        b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-        e = np.asarray(edges, dtype=bool).reshape(-1, 4)
-        wh = np.asarray(sizes_px, dtype=np.float64).reshape(-1, 2)
-        cu = (b[:, 0] + b[:, 2]) / 2
-        cv = (b[:, 1] + b[:, 3]) / 2
-        cu = np.where(e[:, 0] & ~e[:, 2], b[:, 2] - wh[:, 0] / 2, np.where(e[:, 2] & ~e[:, 0], b[:, 0] + wh[:, 0] / 2, cu))
-        cv = np.where(e[:, 1] & ~e[:, 3], b[:, 3] - wh[:, 1] / 2, np.where(e[:, 3] & ~e[:, 1], b[:, 1] + wh[:, 1] / 2, cv))
-        return cam.pixel_to_ground(np.column_stack([cu, cv]))
-
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to resume this tracker in the same field frame (JSON-serialisable)."""
+        """Everything needed to resume this tracker in the same field frame (JSON-serialisable).
+
+        The image ego-motion keeps the previous image; after :meth:`load_state_dict` call :meth:`prime` with
+        the last processed frame's image and detections to continue exactly as an uninterrupted run would.
+        """
+        odo = self._prev_odom
         return {
             "version": 1,
             "frame": self.frame,
@@ -534,80 +521,59 @@ class FieldMapTracker:
             "pose": list(self.T_field_robot.as_tuple()),
             "sigma_m": self.sigma_m,
             "velocity": list(self._velocity.as_tuple()),
+            "t_prev": self._t_prev,
+            "prev_odom": None if odo is None else [*odo.T_odom_robot.as_tuple(),
+                                                    None if math.isnan(odo.speed_mps) else odo.speed_mps],
+            "lost_frames": self._lost_frames,
+            "blind_frames": self._blind_frames,
+            "residual_m": self._residual_m,
+            "median_cache": None if self._median_cache is None
+            else [self._median_cache[0], self._median_cache[1].tolist()],
             "map": self.map.state(),
         }
 
-    def load_state_dict(self, state: dict[str, Any], resume_sigma_m: float = 0.15) -> None:
-        """Resume from :meth:`state_dict`. The pose becomes uncertain (*resume_sigma_m*): the robot may
-        have moved while the process was down, so the first frames re-localise against the map."""
+    def load_state_dict(self, state: dict[str, Any], resume_sigma_m: float | None = 0.15) -> None:
+        """Resume from :meth:`state_dict`.
+
+        Args:
+            state: A state from :meth:`state_dict`.
+            resume_sigma_m: ``None`` continues exactly (replaying a recorded sequence after a crash). A number
+                makes the pose that uncertain — a live robot may have moved while the process was down — and
+                drops the motion history, so the first frames re-localise against the map.
+        """
         self.frame = int(state["frame"])
         self._next_id = int(state["next_id"])
         self.T_field_robot = Pose2D(*state["pose"])
-        self.sigma_m = max(float(state.get("sigma_m", 0.0)), resume_sigma_m)
-        self._velocity = Pose2D.identity()
         self.map = PlantMap.from_state(state["map"])
-        self._t_prev = None
-        self._prev_odom = None
+        self._lost_frames = int(state.get("lost_frames", 0))
+        self._blind_frames = int(state.get("blind_frames", 0))
+        self._residual_m = float(state.get("residual_m", 0.0))
+        mc = state.get("median_cache")
+        self._median_cache = None if mc is None else (int(mc[0]), np.asarray(mc[1], dtype=np.float64))
+        if resume_sigma_m is None:
+            self.sigma_m = float(state.get("sigma_m", 0.0))
+            self._velocity = Pose2D(*state.get("velocity", (0.0, 0.0, 0.0)))
+            self._t_prev = state.get("t_prev")
+            po = state.get("prev_odom")
+            self._prev_odom = None if po is None else Odometry(Pose2D(*po[:3]), float(po[3]) if po[3] is not None
+                                                                else math.nan)
+        else:
+            self.sigma_m = max(float(state.get("sigma_m", 0.0)), resume_sigma_m)
+            self._velocity = Pose2D.identity()
+            self._t_prev = None
+            self._prev_odom = None
         if self._vo is not None:
             self._vo.reset()
 
-
-def _translate_fit(base: Pose2D, src_robot: NDArray[np.float64], dst_field: NDArray[np.float64],
-                   w: NDArray[np.float64]) -> Pose2D:
-    """Keep *base*'s heading; choose the translation that best maps *src_robot* onto *dst_field*."""
-    rot = Pose2D(0.0, 0.0, base.yaw_rad).apply(src_robot)
-    t = ((dst_field - rot) * w[:, None]).sum(axis=0) / w.sum()
-    return Pose2D(float(t[0]), float(t[1]), base.yaw_rad)
-
-
-def _border_flags(xyxy: NDArray[np.float64], W: int, H: int, margin: float) -> NDArray[np.bool_]:
-    """``(N, 4)`` bool: the box touches the left, top, right, bottom image edge."""
-    return np.column_stack([xyxy[:, 0] <= margin, xyxy[:, 1] <= margin,
-                            xyxy[:, 2] >= W - margin, xyxy[:, 3] >= H - margin])
-
-
-def _box_cost(det: NDArray[np.float64], edges: NDArray[np.bool_], pred: NDArray[np.float64],
-              size_weight: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(K, M)`` pixel distance between detections and predicted (unclipped) plant boxes.
-
-    Per axis: an unclipped detection compares centre and (half-weighted) size; a detection cut by one
-    image edge compares only its inner edge; a thin slice cut on the other axis compares only its centre
-    along this axis (a chord of a round plant is narrower than the plant).
-
-    Args:
-        det: ``(K, 4)`` detection boxes.
-        edges: ``(K, 4)`` border flags of the detections (see :func:`_border_flags`).
-        pred: ``(M, 4)`` predicted full boxes.
-        size_weight: ``(M,)`` weight of the size difference (0 while a plant's size is not known yet).
-    """
-    K, M = len(det), len(pred)
-    if K == 0 or M == 0:
-        return np.zeros((K, M))
-    d_lo, d_hi = det[:, None, 0:2], det[:, None, 2:4]  # (K, 1, 2): x and y axes together
-    p_lo, p_hi = pred[None, :, 0:2], pred[None, :, 2:4]  # (1, M, 2)
-    centre = np.abs((d_lo + d_hi) - (p_lo + p_hi)) * 0.5
-    d = centre + size_weight[None, :, None] * np.abs((d_hi - d_lo) - (p_hi - p_lo))
-    if edges.any():
-        cut_lo, cut_hi = edges[:, None, 0:2], edges[:, None, 2:4]
-        # a slice cut on the other axis: its extent along this axis is a chord of the plant
-        cut_any = (cut_lo | cut_hi)[:, :, ::-1]
-        vis_other = (d_hi - d_lo)[:, :, ::-1]
-        full_other = (p_hi - p_lo)[:, :, ::-1]
-        d = np.where(cut_any & (vis_other < 0.5 * full_other), centre, d)
-        d = np.where(cut_lo & ~cut_hi, np.abs(d_hi - p_hi), d)
-        d = np.where(cut_hi & ~cut_lo, np.abs(d_lo - p_lo), d)
-        d = np.where(cut_lo & cut_hi, 0.0, d)
-    return d.sum(axis=2)
-
-
-def _visible_fraction(boxes: NDArray[np.float64], W: int, H: int) -> NDArray[np.float64]:
-    """``(N,)`` fraction of each box's area inside the ``W × H`` image."""
-    w = boxes[:, 2] - boxes[:, 0]
-    h = boxes[:, 3] - boxes[:, 1]
-    vw = np.clip(np.minimum(boxes[:, 2], W) - np.maximum(boxes[:, 0], 0), 0, None)
-    vh = np.clip(np.minimum(boxes[:, 3], H) - np.maximum(boxes[:, 1], 0), 0, None)
-    full = w * h
-    return np.where(full > 0, vw * vh / np.maximum(full, 1e-9), 0.0)
+    def prime(self, image: NDArray[np.uint8] | None, detections: Detections | None = None) -> None:
+        """Give the image ego-motion the previous frame after a resume (no tracking happens)."""
+        if image is None or not self.use_images:
+            return
+        H, W = image.shape[:2]
+        cam = self._camera_for(W, H)
+        if self._vo is None:
+            self._vo = ImageEgoMotion(cam)
+        self._vo.update(image, exclude_xyxy=None if detections is None else detections.xyxy)
 
 
 TRACKERS.register("fieldmap", config=FieldMapTrackerConfig)(FieldMapTracker)
