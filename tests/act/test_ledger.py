@@ -137,23 +137,31 @@ def test_frames_must_increase_and_contiguous_runs_have_no_gaps(ledger: Ledger) -
     assert ledger.check().ok
 
 
-def test_valves_move_only_for_plants_claimed_in_an_earlier_commit(ledger: Ledger) -> None:
+def test_valves_move_only_for_plants_this_run_claimed(ledger: Ledger) -> None:
     r = ledger.open_run("r")
-    with pytest.raises(InputError, match="earlier commit"):  # open in the same commit as the claim
-        ledger.commit(frame_commit(r.run_id, 0, plants=(plant(1),), claims=(claim(r.run_id, 1, 0),),
-                                   events=(valve(0, 1, "open"),)))
-    ledger.commit(frame_commit(r.run_id, 0, plants=(plant(1), plant(2)), claims=(claim(r.run_id, 1, 0),)))
+    # an open in the same commit as a granted claim is recorded (the app sends it after the commit)
+    res = ledger.commit(frame_commit(r.run_id, 0, plants=(plant(1), plant(2), plant(3)),
+                                     claims=(claim(r.run_id, 1, 0), claim(r.run_id, 3, 0)),
+                                     events=(valve(0, 3, "open"),)))
+    assert res.claimed == (1, 3) and res.dropped_events == ()
+    ledger.commit(frame_commit(r.run_id, 1, events=(valve(1, 3, "close"),),
+                               status_updates=((3, "spray", "sprayed"),)))
     with pytest.raises(InputError, match="plant 2"):  # never claimed
-        ledger.commit(frame_commit(r.run_id, 1, events=(valve(1, 2, "open"),)))
-    ledger.commit(spray(r.run_id, 1, 1))
-    assert ledger.valve_events(r.run_id) == [valve(1, 1, "open"), valve(1, 1, "close")]
-    assert [t.status for t in ledger.treatments()] == ["sprayed"]
-    # Another run cannot move valves or statuses for this run's claim.
+        ledger.commit(frame_commit(r.run_id, 2, events=(valve(2, 2, "open"),)))
+    ledger.commit(spray(r.run_id, 2, 1))
+    assert ledger.valve_events(r.run_id)[-2:] == [valve(2, 1, "open"), valve(2, 1, "close")]
+    assert sorted(t.status for t in ledger.treatments()) == ["sprayed", "sprayed"]
+    # A claim refused in the same commit drops that plant's events (they must not be sent).
     other = ledger.open_run("other")
-    with pytest.raises(InputError, match="earlier commit"):
-        ledger.commit(frame_commit(other.run_id, 0, events=(valve(0, 1, "open"),)))
+    res = ledger.commit(frame_commit(other.run_id, 0, claims=(claim(other.run_id, 1, 0),),
+                                     events=(valve(0, 1, "open"),), status_updates=((1, "spray", "sprayed"),)))
+    assert res.rejected == (1,) and res.dropped_events == (valve(0, 1, "open"),)
+    assert ledger.valve_events(other.run_id) == []
+    # Another run cannot move valves or statuses for this run's claim.
+    with pytest.raises(InputError, match="this run claimed"):
+        ledger.commit(frame_commit(other.run_id, 1, events=(valve(1, 1, "open"),)))
     with pytest.raises(InputError, match=f"belongs to run {r.run_id}"):
-        ledger.commit(frame_commit(other.run_id, 0, status_updates=((1, "spray", "failed"),)))
+        ledger.commit(frame_commit(other.run_id, 1, status_updates=((1, "spray", "failed"),)))
     assert ledger.check().ok
 
 

@@ -39,7 +39,7 @@ def speed_profile(legs: Sequence[tuple[float, float]], accel_mps2: float = 0.8,
     v_list: list[float] = []
     for dist, speed in legs:
         if dist == 0:
-            v_list += [0.0] * int(round(speed / dt_fine))
+            v_list += [0.0] * round(speed / dt_fine)
             continue
         sign, d = math.copysign(1.0, dist), abs(dist)
         vmax = min(speed, math.sqrt(accel_mps2 * d))
@@ -50,7 +50,7 @@ def speed_profile(legs: Sequence[tuple[float, float]], accel_mps2: float = 0.8,
         t = np.arange(0.0, total, dt_fine)
         v = np.minimum.reduce([accel_mps2 * t, np.full_like(t, vmax), accel_mps2 * (total - t)])
         v_list += list(sign * np.maximum(v, 0.0))
-    v = np.asarray(v_list + [0.0])
+    v = np.asarray([*v_list, 0.0])
     x = x0_m + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt_fine)])
     t_fine = np.arange(len(v)) * dt_fine
     t = np.arange(0.0, t_fine[-1], 1.0 / frame_rate_hz)
@@ -169,5 +169,5 @@ def test_tracker_reports_plants_in_view_only() -> None:
 
 def test_default_boom_is_behind_the_camera() -> None:
     b = default_boom()
-    x0, x1, _, _ = b.extent_robot_m()
+    _, x1, _, _ = b.extent_robot_m()
     assert x1 < CAMERA_FOOTPRINT_M[0]

@@ -5,9 +5,10 @@
 # robot x, footprint_width_m along robot y. The four strips tile 1.2 m across without overlapping.
 #
 # The boom sits 0.9 m behind the robot origin. The default simulator's camera sees about 1.27 m along x by
-# 0.95 m across, centred on the robot origin, so a plant is seen (and mapped) at least ~0.27 m before it
-# reaches the nozzles when driving forward, i.e. ≥ 0.6 s at 0.45 m/s. The two crop rows at y = ±0.15 m
-# run under the middle of nozzles 1 and 2; nozzles 0 and 3 catch plants that stray outwards.
+# 0.95 m across, centred on the robot origin: driving forward, a plant comes into view ~1.5 m (3.4 s at
+# 0.45 m/s) before it reaches the nozzles and leaves the view ~0.24 m before; the planner remembers it.
+# The two crop rows at y = ±0.15 m run under the middle of nozzles 1 and 2; nozzles 0 and 3 catch plants
+# that stray outwards. Driving backwards the boom leads: only plants already mapped can be sprayed.
 valve_open_latency_s: 0.03
 valve_close_latency_s: 0.02
 min_pulse_s: 0.04

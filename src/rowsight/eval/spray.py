@@ -13,7 +13,7 @@ Definitions
       trajectory (poses interpolated linearly in time; the rectangle sampled at least every quarter of its
       shorter side, always at both ends, so the union is exact up to slivers of that step's rotation).
     * **Coverage** of a plant: fraction of its disc (``radius_m`` around its position; rasterised on
-      ``cell_m`` cells, 2 mm by default) inside the union of all swept footprints. Per plant also
+      ``cell_m`` cells, at most 2 mm) inside the union of all swept footprints. Per plant also
       ``sprays`` (open intervals whose swept footprint touches the disc) and the **double-sprayed** area:
       cells covered by two or more different intervals; the plant is *double sprayed* when that exceeds
       ``double_tolerance`` (2 %) of its area. Two nozzles whose footprints abut, each covering its half of a
@@ -425,7 +425,7 @@ class SprayEval:
 # ------------------------------------------------------------------------------------------ geometry
 def _disc_cells(radius_m: float, cell_m: float) -> F64:
     """Centres ``(C, 2)`` of the *cell_m* cells whose centre lies inside a disc of *radius_m* at the origin."""
-    n = max(1, int(math.ceil(radius_m / cell_m)))
+    n = max(1, math.ceil(radius_m / cell_m))
     c = (np.arange(-n, n) + 0.5) * cell_m
     xx, yy = np.meshgrid(c, c, indexing="ij")
     keep = xx * xx + yy * yy <= radius_m * radius_m
@@ -445,7 +445,7 @@ def _sample_times(poses: PoseTrack, t0: float, t1: float, geo: BoomGeometry, row
     seg = np.hypot(np.diff(x), np.diff(y)) + np.abs(np.diff(yaw)) * reach
     out = [ts[:1]]
     for i, d in enumerate(seg):
-        n = max(1, int(math.ceil(d / step)))
+        n = max(1, math.ceil(d / step))
         out.append(np.linspace(ts[i], ts[i + 1], n + 1)[1:])
     return np.concatenate(out)
 
@@ -517,7 +517,7 @@ def evaluate_spray_arrays(
     min_lead_s: float = 0.5,
     eligible_coverage: float = 0.99,
     double_tolerance: float = 0.02,
-    cell_m: float = 0.002,
+    cell_m: float | None = None,
     moving_speed_mps: float = 0.05,
 ) -> SprayEval:
     """Evaluate open intervals against the true trajectory and plants (definitions in the module docs).
@@ -532,7 +532,8 @@ def evaluate_spray_arrays(
         min_lead_s: A plant is eligible only for boom passes at least this long after it was first seen.
         eligible_coverage: Least fraction of the disc the boom must be able to cover for eligibility.
         double_tolerance: Largest double-sprayed fraction of a disc that does not count as a double spray.
-        cell_m: Raster cell size, metres. Smaller is more exact (error ≈ cell / radius) and slower.
+        cell_m: Raster cell size, metres; ``None``: 1/40 of each plant's radius, at most 2 mm (≈ 5000 cells a
+            disc, coverage right to about 1 %). Smaller is more exact (error ≈ cell / radius) and slower.
         moving_speed_mps: Blanket spraying runs while the true speed is above this.
     """
     geo = BoomGeometry.of(boom)
@@ -561,7 +562,7 @@ def evaluate_spray_arrays(
     results = []
     for i in crops:
         px, py, r = float(plants.x_m[i]), float(plants.y_m[i]), float(plants.radius_m[i])
-        cells = _disc_cells(r, cell_m)
+        cells = _disc_cells(r, min(0.002, r / 40.0) if cell_m is None else cell_m)
         cx, cy = cells[:, 0] + px, cells[:, 1] + py
         layers = np.zeros(len(cells), dtype=np.int32)
         touched = 0
@@ -700,8 +701,8 @@ def baseline_intervals_every_detection(
         det = PlantDiscs(np.arange(len(k)), np.full(len(k), "crop"), k[:, 0], k[:, 1], k[:, 2])
         t_det = detections.t_s[order][first]
     rows: list[tuple[int, float, float, int]] = []
-    gap_n = int(math.ceil(geo.min_gap_s / resolution_s - 1e-9))
-    pulse_n = int(math.ceil(geo.min_pulse_s / resolution_s - 1e-9))
+    gap_n = math.ceil(geo.min_gap_s / resolution_s - 1e-9)
+    pulse_n = math.ceil(geo.min_pulse_s / resolution_s - 1e-9)
     for j in range(len(geo)):
         want = np.zeros(len(t), dtype=bool)
         if det is not None:

@@ -88,10 +88,15 @@ class ImageEgoMotion:
         self._prev_pts = None
 
     def _gray(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
-        h, w = image.shape[:2]
-        small = cv2.resize(image, (max(1, round(w * self.scale)), max(1, round(h * self.scale))),
-                           interpolation=cv2.INTER_AREA)
-        return cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        steps = math.log2(1.0 / self.scale)
+        if abs(steps - round(steps)) < 1e-9:  # a power of two: Gaussian pyramid steps are fastest
+            for _ in range(round(steps)):
+                gray = cv2.pyrDown(gray)
+            return gray
+        h, w = gray.shape
+        return cv2.resize(gray, (max(1, round(w * self.scale)), max(1, round(h * self.scale))),
+                          interpolation=cv2.INTER_AREA)
 
     def _corners(self, gray: NDArray[np.uint8], exclude_xyxy: NDArray[np.float64] | None) -> NDArray[np.float32]:
         mask = np.full(gray.shape, 255, dtype=np.uint8)

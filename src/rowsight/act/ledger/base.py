@@ -152,7 +152,7 @@ class ValveEvent:
         t_s, frame: when it happened.
         nozzle: nozzle index.
         plant_id: the plant the valve was opened for; it must have a treatment claimed by the same run in
-            an earlier commit (claim, commit, then open the valve).
+            an earlier commit or granted in the same commit; commit first, then open the valve.
         action: ``"open"`` or ``"close"``.
     """
 
@@ -253,10 +253,13 @@ class CommitResult:
         claimed: plant ids whose claim was recorded; only these may be treated.
         rejected: plant ids whose claim was refused because the plant already has a treatment of that
             kind in the field (by any run, this one included).
+        dropped_events: valve events of this commit that were not recorded because their plant's claim in
+            the same commit was refused; the app must not send them.
     """
 
     claimed: tuple[int, ...] = ()
     rejected: tuple[int, ...] = ()
+    dropped_events: tuple[ValveEvent, ...] = ()
 
 
 @dataclass(frozen=True)

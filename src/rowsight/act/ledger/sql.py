@@ -197,17 +197,6 @@ class SqlLedger:
             "VALUES (?, ?, ?, ?, ?, ?, ?)",
             (c.run_id, c.frame, c.t_s, c.x_robot_field_m, c.y_robot_field_m, c.yaw_robot_rad, utc_now()),
         )
-        # A valve may only move for a plant this run claimed in an earlier, committed frame.
-        for pid in sorted({e.plant_id for e in c.events}):
-            if self._x(
-                "SELECT 1 FROM treatments WHERE run_id = ? AND plant_id = ? AND frame < ? LIMIT 1",
-                (c.run_id, pid, c.frame),
-            ).fetchone() is None:
-                raise InputError(
-                    self._source,
-                    "valve events for plants this run claimed in an earlier commit (claim, commit, then open)",
-                    f"plant {pid} in frame {c.frame}",
-                )
         # Upserts and claims go in (plant_id, kind) order, so concurrent writers lock rows in one order.
         for p in sorted(c.plants, key=lambda p: p.plant_id):
             self._x(
@@ -239,7 +228,26 @@ class SqlLedger:
                 "treatment_id",
             )
             ok[i] = new_id is not None
+        granted = {t.plant_id for t, k in zip(c.claims, ok, strict=True) if k}
+        refused = {t.plant_id for t, k in zip(c.claims, ok, strict=True) if not k} - granted
+        # A valve may only move for a plant this run claimed: in an earlier commit, or granted in this one.
+        # Events and status updates for a claim refused in this very commit (another writer treated the
+        # plant first) are dropped and reported, never recorded: the app sends only what was committed.
+        events = [e for e in c.events if e.plant_id not in refused]
+        dropped = tuple(e for e in c.events if e.plant_id in refused)
+        for pid in sorted({e.plant_id for e in events} - granted):
+            if self._x(
+                "SELECT 1 FROM treatments WHERE run_id = ? AND plant_id = ? AND frame < ? LIMIT 1",
+                (c.run_id, pid, c.frame),
+            ).fetchone() is None:
+                raise InputError(
+                    self._source,
+                    "valve events for plants this run claimed (earlier, or granted in the same commit)",
+                    f"plant {pid} in frame {c.frame}",
+                )
         for pid, kind, status in c.status_updates:
+            if pid in refused and kind == next((t.kind for t in c.claims if t.plant_id == pid), kind):
+                continue
             row = self._x(
                 "SELECT treatment_id, run_id, status FROM treatments WHERE field = ? AND plant_id = ? AND kind = ?",
                 (field, pid, kind),
@@ -256,7 +264,7 @@ class SqlLedger:
                 )
             self._x("UPDATE treatments SET status = ?, status_frame = ? WHERE treatment_id = ?",
                     (status, c.frame, row[0]))
-        for seq, e in enumerate(c.events):
+        for seq, e in enumerate(events):
             self._x(
                 "INSERT INTO valve_events (run_id, frame, seq, t_s, nozzle, plant_id, action) "
                 "VALUES (?, ?, ?, ?, ?, ?, ?)",
@@ -273,6 +281,7 @@ class SqlLedger:
         return CommitResult(
             claimed=tuple(t.plant_id for t, k in zip(c.claims, ok, strict=True) if k),
             rejected=tuple(t.plant_id for t, k in zip(c.claims, ok, strict=True) if not k),
+            dropped_events=dropped,
         )
 
     # ------------------------------------------------------------------ reads

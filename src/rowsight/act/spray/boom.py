@@ -200,7 +200,7 @@ def _build(cls: Any, mapping: dict[str, Any], where: str, source: str | Path | N
     except ConfigError as exc:
         msg = str(exc)
         if "unknown key" in msg:
-            head, _, tail = msg.partition("unknown key ")
+            tail = msg.partition("unknown key ")[2]
             key, _, known = tail.partition(" for ")
             known = known.partition("known: ")[2]
             raise InputError(source, f"in {where or 'the boom'} only the keys {known}",
