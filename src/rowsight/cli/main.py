@@ -28,6 +28,8 @@ simulate_app = typer.Typer(help="Render simulated fields with exact ground truth
 app.add_typer(simulate_app, name="simulate")
 eval_app = typer.Typer(help="Score results against ground truth.", no_args_is_help=True)
 app.add_typer(eval_app, name="eval")
+ledger_app = typer.Typer(help="Inspect and export the treatment ledger.", no_args_is_help=True)
+app.add_typer(ledger_app, name="ledger")
 
 _STATE = {"debug": False}
 
@@ -131,6 +133,88 @@ def eval_mot(
               f"{s.plants:8d}{s.sprayed_once:6d}{s.sprayed_multiple:8d}{s.missed:8d}{s.merged_ids:8d}")
     if json_out is not None:
         write_json(json_out, {k: v.as_dict() for k, v in results.items()})
+
+
+@app.command("spray")
+def spray(
+    source: Annotated[Path, typer.Argument(help="MOTChallenge sequence folder, video or image folder.")],
+    ledger: Annotated[str, typer.Option("--ledger", help="sqlite:///path.db or postgresql://user@host/db")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder (valve_events.csv, nozzles.yaml).")],
+    tracker: Annotated[str, typer.Option(help="Tracker (must support resuming): fieldmap.")] = "fieldmap",
+    nozzles: Annotated[Path | None, typer.Option(help="Boom YAML (default: configs/nozzles.yaml).")] = None,
+    run: Annotated[str | None, typer.Option("--run", help="Run name in the ledger; the same name resumes it "
+                                                           "(default: the source folder's name).")] = None,
+    field: Annotated[str, typer.Option(help="Field name: each plant is treated at most once per field.")] = "default",
+    detections: Annotated[Path | None, typer.Option(help="MOTChallenge detections instead of the detector.")] = None,
+    odometry: Annotated[Path | None, typer.Option(help="Wheel odometry CSV.")] = None,
+    camera: Annotated[Path | None, typer.Option(help="Calibration YAML with T_robot_camera.")] = None,
+    no_images: Annotated[bool, typer.Option("--no-images", help="Track on detections alone.")] = False,
+    driver: Annotated[str, typer.Option(help="Valve driver: simulated, gpio or serial.")] = "simulated",
+) -> None:
+    """Treat every plant exactly once; record into the ledger; resume after a crash with the same command."""
+    from rowsight.apps.spray import run_spray
+
+    with progress_bar("spraying") as progress:
+        res = run_spray(source, ledger, out, tracker=tracker, nozzles=nozzles, run_name=run, field_name=field,
+                        detections=detections, odometry=odometry, camera=camera, use_images=not no_images,
+                        driver=driver, progress=progress)
+    _echo(res.summary())
+
+
+@ledger_app.command("export")
+def ledger_export(
+    ledger: Annotated[str, typer.Option("--ledger", help="Ledger URL.")],
+    out: Annotated[Path, typer.Option("--out", help="Output file.")],
+    fmt: Annotated[str, typer.Option("--format", help="csv or geojson.")] = "csv",
+    field: Annotated[str | None, typer.Option(help="Only this field.")] = None,
+) -> None:
+    """One row per treatment: plant_id,kind,t_s,frame,x_field_m,y_field_m,…"""
+    from rowsight.act.ledger import export_treatments, open_ledger
+    from rowsight.core.errors import InputError
+
+    if fmt not in ("csv", "geojson"):
+        raise InputError("--format", "csv or geojson", repr(fmt))
+    with open_ledger(ledger) as led:
+        n = len(led.treatments(field=field))
+        export_treatments(led, out, fmt=fmt, field=field)
+    _echo(f"{n} treatments → {out}")
+
+
+@ledger_app.command("check")
+def ledger_check(ledger: Annotated[str, typer.Option("--ledger", help="Ledger URL.")]) -> None:
+    """Run the ledger's consistency check; exit 1 when it finds a problem."""
+    from rowsight.act.ledger import open_ledger
+
+    with open_ledger(ledger) as led:
+        rep = led.check()
+    for p in rep.problems:
+        _echo(f"problem: {p}")
+    _echo(("ok: " if rep.ok else "FAILED: ") + ", ".join(f"{k} {v}" for k, v in rep.counts.items()))
+    if not rep.ok:
+        raise typer.Exit(1)
+
+
+@eval_app.command("spray")
+def eval_spray(
+    gt: Annotated[Path, typer.Option("--gt", help="Simulated sequence folder (poses.csv, plants.csv).")],
+    events: Annotated[Path, typer.Option("--events", help="valve_events.csv (nozzles.yaml beside it).")],
+    nozzles: Annotated[Path | None, typer.Option(help="Boom YAML (default: nozzles.yaml beside the events).")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the evaluation as JSON.")] = None,
+) -> None:
+    """Per plant: sprayed area fraction and sprays; double sprays, sprays on bare soil, chemical use."""
+    from rowsight.apps.common import write_json
+    from rowsight.apps.spray import evaluate_spray_run
+
+    ev = evaluate_spray_run(gt, events, nozzles)
+    _echo(f"crops {ev.crops}, eligible (passed under the boom after being seen) {ev.eligible}")
+    _echo(f"coverage ≥ 95 %: {ev.covered_95} of {ev.eligible} ({100 * ev.covered_95_fraction:.1f} %), "
+          f"mean coverage {100 * ev.mean_coverage:.1f} %")
+    _echo(f"double-sprayed plants: {ev.double_sprayed}; sprays missing every plant: {ev.sprays_missing} "
+          f"of {ev.sprays}")
+    _echo(f"chemical: {ev.chemical_ml:.1f} ml, {100 * ev.chemical_vs_blanket:.1f} % of blanket spraying "
+          f"({ev.blanket_ml:.1f} ml)")
+    if json_out is not None:
+        write_json(json_out, ev.as_dict())
 
 
 @app.command("demo")

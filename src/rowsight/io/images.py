@@ -202,8 +202,10 @@ class ImageFolderSource(FrameSource):
         if others:
             log.warning("%s: skipped %d non-image file(s): %s", self.path, len(others), _preview(others))
 
-    def _iter_raw(self) -> Iterator[RawFrame]:
+    def _iter_raw(self, start_index: int = 0) -> Iterator[RawFrame]:
         for index, f in zip(self._indices, self._files, strict=True):
+            if index < start_index:
+                continue
             result = _decode(f)
             if isinstance(result, str):
                 yield RawFrame(index, f.name, None, result, f)

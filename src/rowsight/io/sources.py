@@ -149,8 +149,9 @@ class FrameSource(ABC):
 
     # ------------------------------------------------------------------ kinds implement these
     @abstractmethod
-    def _iter_raw(self) -> Iterator[RawFrame]:
-        """Yield every frame position in order, decoded or not."""
+    def _iter_raw(self, start_index: int = 0) -> Iterator[RawFrame]:
+        """Yield every frame position from *start_index* on, in order, decoded or not (earlier ones are
+        passed over without decoding where the kind allows)."""
 
     def _first_size(self, size: tuple[int, int], name: str) -> None:  # noqa: B027 - optional hook
         """Called with the first decoded image's ``(W, H)`` when no reference size is set yet."""
@@ -160,6 +161,11 @@ class FrameSource(ABC):
 
     # ------------------------------------------------------------------ iteration
     def __iter__(self) -> Iterator[Frame]:
+        return self.iter_from(0)
+
+    def iter_from(self, start_index: int = 0) -> Iterator[Frame]:
+        """Iterate the frames whose index is at least *start_index* (resuming a run); earlier image files
+        are not decoded. The first yielded frame's size becomes the reference size."""
         not_image = self.stats.not_image
         self.stats = stats = SourceStats(not_image=not_image)
         warned: Counter[str] = Counter()
@@ -171,7 +177,7 @@ class FrameSource(ABC):
             if warned[reason] == MAX_WARNINGS_PER_REASON:
                 log.warning("%s: further %s warnings are summarised at the end", self.path, reason)
 
-        for raw in self._iter_raw():
+        for raw in self._iter_raw(start_index):
             if raw.image is None:
                 stats.undecodable += 1
                 warn("undecodable", "%s: skipped, could not decode it: %s", raw.where, raw.reason)

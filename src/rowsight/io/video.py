@@ -89,7 +89,7 @@ class VideoSource(FrameSource):
         self._reference_size = self.image_size
         self._open: set[cv2.VideoCapture] = set()
 
-    def _iter_raw(self) -> Iterator[RawFrame]:
+    def _iter_raw(self, start_index: int = 0) -> Iterator[RawFrame]:
         cap = _capture(self.path)
         if not cap.isOpened():
             cap.release()
@@ -97,6 +97,8 @@ class VideoSource(FrameSource):
         self._open.add(cap)
         index = 0
         try:
+            while index < start_index and cap.grab():  # pass over earlier frames without decoding them
+                index += 1
             while True:
                 ok, img = cap.read()
                 if not ok or img is None:

@@ -38,8 +38,11 @@ Rules
       pulses merge) unless the gap holds a done plant; pulses shorter than ``min_pulse_s`` are lengthened
       (end first, else start), or dropped when that would cross a done plant.
     * **No bare soil**: a valve opens only for a pulse predicted to reach ``min_overlap_m`` into a planned
-      plant's disc while the robot moves at least ``2 × min_speed_mps`` (braking predictions are least
-      sure at the end); merging and lengthening extend pulses, never create them.
+      plant's disc while the robot moves at least ``2 × min_speed_mps`` (judged, while braking, as if it
+      braked twice as hard: where a stop ends is the least sure prediction, and a plant the robot stops in
+      front of is sprayed when it moves on); merging and lengthening extend pulses, never create them.
+    * **Done**: a plant's pass ends when its disc (with the margin) is wholly behind every footprint in
+      the direction driven; a stop pauses the pass, it does not end it.
     * **Memory**: every plant the tracker reported is remembered at its newest field position, so a pulse
       in progress completes after the plant left the camera view; plants farther than ``memory_m`` from the
       robot are forgotten (a claimed plant forgotten before any spray reached it is ``released``).
@@ -244,6 +247,7 @@ class SprayPlanner:
         self._geometry = boom.geometry()
         ext = boom.extent_robot_m()
         self._reach_m = math.hypot(max(abs(ext[0]), abs(ext[1])), max(abs(ext[2]), abs(ext[3])))
+        self._boom_x_m = (ext[0], ext[1])  # the footprints' rear and front edges along robot x
         self._reset()
 
     @classmethod
@@ -313,8 +317,11 @@ class SprayPlanner:
         if not self._moving:
             forbid[:] = True
         else:  # no spraying where the robot is predicted to come to rest, and a pulse must reach a disc
-            want &= (np.abs(grid.v) >= cfg.min_speed_mps)[None, :]  # well before (stops come early)
-            core &= (np.abs(grid.v) >= 2.0 * cfg.min_speed_mps)[None, :]
+            want &= (np.abs(grid.v) >= cfg.min_speed_mps)[None, :]  # well before (stops come early):
+            v_core = grid.v  # while braking, judged as if braking twice as hard
+            if m.ax_mps2 * m.vx_mps < 0:
+                v_core = m.vx_mps + 2.0 * m.ax_mps2 * (grid.t - t_s)
+            core &= (v_core * m.vx_mps > 0)[None, :] & (np.abs(v_core) >= 2.0 * cfg.min_speed_mps)[None, :]
 
         t_next = t_s + self._frame_dt
         events: list[ValveCommand] = []
@@ -325,7 +332,7 @@ class SprayPlanner:
             events += ev
             stretches.append(st)
         claims = self._claim_and_start(grid, W, want_ids, stretches, t_next)
-        completed = self._finish(t_s, W, want_ids)
+        completed = self._finish(t_s, m)
         released = self._forget(m)
         events.sort(key=lambda e: (e.command_t_s, e.nozzle))
         return PlanStep(t_s, self.kind, tuple(claims), tuple(events), tuple(completed),
@@ -540,12 +547,20 @@ class SprayPlanner:
                 p.status, p.t_first = "started", first
         return claims
 
-    def _finish(self, t_s: float, W: Mask, ids: list[int]) -> list[int]:
-        """Plants whose pass began and that no footprint will meet any more are done."""
-        still = {pid for pid, hit in zip(ids, W.any(axis=(1, 2)), strict=True) if hit}
+    def _finish(self, t_s: float, m: MotionEstimate) -> list[int]:
+        """Plants whose pass began and whose disc is now wholly past the boom (in the direction driven)
+        are done. While stopped nothing finishes: the pass goes on when the robot does."""
+        if not self._moving:
+            return []
+        x0, x1 = self._boom_x_m
+        c, s = math.cos(m.yaw_rad), math.sin(m.yaw_rad)
+        grow = self.config.margin_m
         done = []
         for pid, p in self._plants.items():
-            if p.status == "started" and p.t_first is not None and p.t_first <= t_s and pid not in still:
+            if p.status != "started" or p.t_first is None or p.t_first > t_s:
+                continue
+            rx = c * (p.x - m.x_m) + s * (p.y - m.y_m)
+            if (rx + p.r + grow < x0) if self._direction > 0 else (rx - p.r - grow > x1):
                 if self.config.treat_once:
                     p.status = "done"
                 else:
