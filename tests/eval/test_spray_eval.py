@@ -253,3 +253,27 @@ def test_every_detection_baseline_sprays_once_on_a_straight_run() -> None:
     base = evaluate_spray_arrays(poses, plants, baseline_intervals_every_detection(det, poses, boom), boom,
                                  camera_footprint_m=CAMERA_FOOTPRINT_M)
     assert base.floors_met() and base.sprays == len(plants)
+
+
+def test_adjacent_nozzles_in_one_pass_are_one_application_even_when_turning() -> None:
+    # a plant on the seam between two strips, the robot turning: the swept strips overlap a little
+    t = np.arange(0.0, 6.0, 0.01)
+    yaw = 0.04 * np.sin(t)
+    x = -1.0 + np.cumsum(np.full(len(t), 0.005) * np.cos(yaw))
+    poses = PoseTrack(t, x, np.cumsum(0.005 * np.sin(yaw)), yaw)
+    plants = _plants((0.0, 0.0, 0.05))
+    t0, t1 = 0.0, float(t[-1])
+    ev = evaluate_spray_arrays(poses, plants, _iv((0, t0, t1), (1, t0, t1)), TWO)
+    assert ev.plants[0].sprays == 2 and not ev.plants[0].double_sprayed
+    # the same two strips in two separate passes are a double spray where they overlap
+    late = evaluate_spray_arrays(poses, plants, _iv((0, t0, 3.0), (0, 3.2, t1)), TWO)
+    assert late.plants[0].sprays <= 2
+
+
+def test_a_pulse_cut_by_the_end_of_the_recording_is_not_a_miss() -> None:
+    poses, n = _line(t_end=2.0), ONE.nozzles[0]
+    plants = _plants((0.5, 0.0, 0.05))  # the footprint never gets there before the recording ends
+    ev = evaluate_spray_arrays(poses, plants, _iv((0, 1.9, float(poses.t_s[-1]))), ONE)
+    assert ev.sprays_missing == 0 and ev.sprays_cut_at_end == 1
+    early = evaluate_spray_arrays(poses, plants, _iv((0, 1.5, 1.6)), ONE)
+    assert early.sprays_missing == 1 and early.sprays_cut_at_end == 0

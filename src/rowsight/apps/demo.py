@@ -40,6 +40,8 @@ class DemoResult:
     seconds: float
     detection: dict[str, Any]
     tracking: dict[str, MotMetrics] = field(default_factory=dict)
+    spray: dict[str, Any] = field(default_factory=dict)
+    baseline: dict[str, Any] = field(default_factory=dict)
 
     def summary(self) -> str:
         lines = [f"rowsight demo: {self.frames} simulated frames (back-and-forth) in {self.seconds:.0f} s",
@@ -48,6 +50,11 @@ class DemoResult:
             s = m.spray
             lines.append(f"  {name:<13} HOTA {m.hota:5.1f}  IDF1 {m.idf1:5.1f}  plants sprayed twice or more: "
                          f"{s.sprayed_multiple} of {s.plants}")
+        if self.spray:
+            sp, b = self.spray, self.baseline
+            lines.append(f"  spraying: {sp['covered_95']} of {sp['eligible']} plants ≥ 95 % covered, "
+                         f"{sp['double_sprayed']} sprayed twice (every-detection baseline: {b['double_sprayed']}), "
+                         f"chemical {100 * (sp['chemical_vs_blanket'] or 0):.0f} % of blanket spraying")
         lines.append(f"  → {self.out_dir / 'report.html'}, {self.out_dir / 'overlay.mp4'}, "
                      f"{self.out_dir / 'metrics.json'}")
         return "\n".join(lines)
@@ -56,44 +63,60 @@ class DemoResult:
 def run_demo(out_dir: str | Path = "rowsight-demo", frames: int | None = None, seed: int = 0,
              progress: Progress = no_progress) -> DemoResult:
     """Run the demo and write its outputs into *out_dir* (see the module docstring)."""
-    from rowsight.viz.draw import draw_hud, draw_tracks
+    from rowsight.apps.spray import SprayFrame, evaluate_baseline_run, evaluate_spray_run, run_spray
+    from rowsight.viz.draw import draw_boom, draw_hud, draw_tracks
     from rowsight.viz.video import VideoSink
 
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    sim = TopDownSimulator()
-    run = sim.run("back-and-forth", seed=seed, frames=frames)
+    run = TopDownSimulator().run("back-and-forth", seed=seed, frames=frames)
     n = len(run)
-    total = 2 * n
+    total = 3 * n
     seq_dir = write_sequence(run, out / "sequence", progress=lambda k: progress(k, total))
 
+    # 1. the three trackers on identical detections (for the comparison table)
     camera = run.camera
     detector = create_detector("crops", camera=camera)
     trackers = {name: create_tracker(name, camera=camera) for name in TRACKERS_SHOWN}
     per_det: dict[int, Detections] = {}
     per_trk: dict[str, dict[int, Tracks]] = {name: {} for name in TRACKERS_SHOWN}
-    est_x: list[float] = []
-    snapshots: list[tuple[np.ndarray, str]] = []
-    snap_at = {0, n // 3, n // 2, (2 * n) // 3, n - 1}
-    with open_source(seq_dir) as src, VideoSink(out / "overlay.mp4", fps=src.frame_rate_hz) as sink:
+    with open_source(seq_dir) as src:
+        frame_rate = src.frame_rate_hz
         for frame in src:
             f = frame.index + 1
             d = detector.detect(frame)
             per_det[f] = d
             for name, trk in trackers.items():
-                image = frame.image if name == "fieldmap" else None
-                per_trk[name][f] = trk.update(d, image=image, t_s=frame.t_s)
-            fm = trackers["fieldmap"]
-            pose = fm.last_pose.T_field_robot  # type: ignore[attr-defined]
-            est_x.append(pose.x_m)
-            seen = len(np.unique(np.concatenate([t.ids for t in per_trk["fieldmap"].values()])))
-            img = draw_tracks(frame.image, per_trk["fieldmap"][f])
-            img = draw_hud(img, [f"frame {f}/{n}  t {frame.t_s:5.2f} s", f"x {pose.x_m:+.2f} m  plants {seen}"])
-            sink.write(img)
-            if frame.index in snap_at:
-                snapshots.append((img, f"frame {f}"))
+                per_trk[name][f] = trk.update(d, image=frame.image if name == "fieldmap" else None, t_s=frame.t_s)
             progress(n + f, total)
+
+    # 2. the spray application (fieldmap + planner + ledger + simulated valves), drawing the overlay
+    ledger_db = out / "ledger.db"
+    for stale in (ledger_db, ledger_db.with_name("ledger.db-wal"), ledger_db.with_name("ledger.db-shm")):
+        stale.unlink(missing_ok=True)
+    snapshots: list[tuple[np.ndarray, str]] = []
+    snap_at = {1, n // 3, n // 2, (2 * n) // 3, n}
+    nozzle_ids: list[int] = []
+
+    with VideoSink(out / "overlay.mp4", fps=frame_rate) as sink:
+        def draw(sf: SprayFrame) -> None:
+            if sf.image is None:
+                return
+            if not nozzle_ids:
+                nozzle_ids.extend(sorted({0, 1, 2, 3} | set(sf.open_nozzles)))
+            img = draw_tracks(sf.image, sf.tracks, treated=set(sf.treated))
+            img = draw_hud(img, [f"frame {sf.frame}/{n}  t {sf.t_s:5.2f} s  speed {sf.step.speed_mps:+.2f} m/s",
+                                 f"plants claimed {len(sf.treated)}"])
+            img = draw_boom(img, nozzle_ids, sf.open_nozzles, sf.faulted)
+            sink.write(img)
+            if sf.frame in snap_at:
+                snapshots.append((img, f"frame {sf.frame}"))
+            progress(2 * n + sf.frame, total)
+
+        spray_res = run_spray(seq_dir, f"sqlite:///{ledger_db}", out / "spray", run_name="demo", on_frame=draw)
+    spray_eval = evaluate_spray_run(seq_dir, out / "spray" / "valve_events.csv")
+    baseline = evaluate_baseline_run(seq_dir)
 
     gt = read_mot(seq_dir / "gt" / "gt.txt")
     det_metrics = evaluate_detections(gt, per_det)
@@ -106,31 +129,48 @@ def run_demo(out_dir: str | Path = "rowsight-demo", frames: int | None = None, s
         tracking[name] = evaluate_mot(gt, rec, num_frames=n)
 
     seconds = time.perf_counter() - t0
-    result = DemoResult(out, n, seconds, det_metrics.as_dict(), tracking)
-    true_x = run.trajectory.x_m.tolist()
-    _write_report(out, result, per_trk, est_x, true_x, snapshots)
+    result = DemoResult(out, n, seconds, det_metrics.as_dict(), tracking, spray_eval.as_dict(per_plant=False),
+                        baseline.as_dict(per_plant=False))
+    _write_report(out, result, per_trk, run.trajectory.x_m.tolist(), snapshots, spray_res.summary())
     write_json(out / "metrics.json", {
         "scenario": "back-and-forth", "seed": seed, "frames": n, "seconds": seconds,
         "detection": det_metrics.as_dict(),
         "tracking": {k: v.as_dict() for k, v in tracking.items()},
+        "spray": spray_eval.as_dict(), "baseline_every_detection": baseline.as_dict(),
     })
     return result
 
 
-def _write_report(out: Path, res: DemoResult, per_trk: dict[str, dict[int, Tracks]], est_x: list[float],
-                  true_x: list[float], snapshots: list[tuple[np.ndarray, str]]) -> None:
+def _write_report(out: Path, res: DemoResult, per_trk: dict[str, dict[int, Tracks]], true_x: list[float],
+                  snapshots: list[tuple[np.ndarray, str]], spray_summary: str) -> None:
     from rowsight.viz.plots import bar_chart, line_chart
     from rowsight.viz.report import HtmlReport
 
-    rep = HtmlReport("rowsight demo — spray-once tracking on a simulated back-and-forth run")
+    rep = HtmlReport("rowsight demo — spray once on a simulated back-and-forth run")
     rep.paragraph(f"{res.frames} frames at 810×1080, 30 Hz; the robot drives along two lettuce rows, stops, "
                   "and reverses past its starting point, so every plant leaves the view and comes back. "
                   "A tracker that gives a returning plant a new id sprays it twice.")
+    rep.heading("Spraying (fieldmap tracker, spray planner, SQLite ledger, simulated valves)")
+    sp, b = res.spray, res.baseline
+    rep.table(["sprayer", "crops", "eligible", "≥ 95 % covered", "mean coverage", "plants sprayed twice",
+               "sprays on bare soil", "chemical (ml)", "% of blanket spraying"],
+              [["rowsight (track once, spray once)", sp["crops"], sp["eligible"], sp["covered_95"],
+                100 * sp["mean_coverage"], sp["double_sprayed"], sp["sprays_missing"], sp["chemical_ml"],
+                100 * (sp["chemical_vs_blanket"] or 0)],
+               ["every detection, every frame (no tracking)", b["crops"], b["eligible"], b["covered_95"],
+                100 * b["mean_coverage"], b["double_sprayed"], b["sprays_missing"], b["chemical_ml"],
+                100 * (b["chemical_vs_blanket"] or 0)],
+               ["blanket (all nozzles, whole run)", sp["crops"], "", "", "", "", "", sp["blanket_ml"], 100.0]])
+    rep.paragraph("Eligible: crops the boom passed over after the camera had seen them (the boom is 0.9 m behind "
+                  "the camera; plants at the far end of the drive never pass under it). " + spray_summary, small=True)
+    saved = sp["blanket_ml"] - sp["chemical_ml"]
+    rep.svg(bar_chart({"rowsight": sp["chemical_ml"], "every detection": b["chemical_ml"], "blanket": sp["blanket_ml"]},
+                      f"Chemical used (ml) — {saved:.0f} ml saved against blanket spraying", "ml"))
     rep.heading("Detection (crops detector vs. simulator ground truth, IoU ≥ 0.5)")
     d = res.detection
     rep.table(["precision", "recall", "F1", "mean IoU", "TP", "FP", "FN"],
               [[d["precision"], d["recall"], d["f1"], d["mean_iou"], d["tp"], d["fp"], d["fn"]]])
-    rep.heading("Tracking (TrackEval) and spray-once counts")
+    rep.heading("Tracking (TrackEval) and spray-once counts, all three trackers on identical detections")
     rows = []
     for name, m in res.tracking.items():
         s = m.spray
@@ -139,7 +179,7 @@ def _write_report(out: Path, res: DemoResult, per_trk: dict[str, dict[int, Track
     rep.table(["tracker", "HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "plants", "sprayed once",
                "sprayed twice+", "extra ids", "missed"], rows)
     rep.svg(bar_chart({k: float(v.spray.sprayed_multiple) for k, v in res.tracking.items()},
-                      "Plants sprayed more than once (lower is better)", "plants"))
+                      "Plants that would be sprayed more than once (lower is better)", "plants"))
     series = {}
     for name, per in per_trk.items():
         seen: set[int] = set()
@@ -151,12 +191,9 @@ def _write_report(out: Path, res: DemoResult, per_trk: dict[str, dict[int, Track
         series[name] = (xs, ys)
     rep.svg(line_chart(series, "Distinct plant ids issued so far (the field has a fixed number of plants)",
                        "frame", "ids"))
-    frames = list(range(1, len(est_x) + 1))
-    xs = {"field-map estimate": (frames, est_x)}
-    if true_x:
-        x0 = true_x[0]
-        xs["truth"] = (frames, [x - x0 for x in true_x][: len(frames)])
-    rep.svg(line_chart(xs, "Robot position along the row (m)", "frame", "x (m)"))
+    frames = list(range(1, len(true_x) + 1))
+    rep.svg(line_chart({"robot": (frames, [x - true_x[0] for x in true_x])},
+                       "Robot position along the row (simulator truth, m)", "frame", "x (m)"))
     rep.heading("Frames from overlay.mp4")
     rep.images(snapshots, width_px=220)
     rep.paragraph(f"Generated in {res.seconds:.1f} s. Reproduce: rowsight demo --out {out}", small=True)

@@ -69,6 +69,20 @@ class SprayResult:
                 f"{faults}")
 
 
+@dataclass(frozen=True)
+class SprayFrame:
+    """What a sink sees after each committed and dispatched frame of :func:`run_spray`."""
+
+    frame: int
+    t_s: float
+    image: np.ndarray | None
+    tracks: Tracks
+    step: PlanStep
+    open_nozzles: dict[int, int]
+    treated: frozenset[int]
+    faulted: bool
+
+
 class _FrameFeed:
     """Frames (with or without images) and their detections, from the frame after *start* on."""
 
@@ -133,6 +147,7 @@ def run_spray(
     driver_options: dict[str, Any] | None = None,
     progress: Progress = no_progress,
     after_commit: Callable[[int], None] | None = None,
+    on_frame: Callable[[SprayFrame], None] | None = None,
 ) -> SprayResult:
     """Spray every plant of a sequence once, recording into the ledger at *ledger_url* (resumable).
 
@@ -154,6 +169,7 @@ def run_spray(
         driver: Valve driver name (``simulated``, ``gpio``, ``serial``).
         driver_options: Keyword arguments of the driver.
         after_commit: Called with each committed frame number (tests and live views).
+        on_frame: A sink called after each frame's valve commands were sent (overlays, live views).
     """
     src = Path(source)
     out = Path(out_dir)
@@ -237,6 +253,9 @@ def run_spray(
                     planner.abort(t_s)
             frames += 1
             last_f, last_t = f, t_s
+            if on_frame is not None:
+                on_frame(SprayFrame(f, t_s, frame.image if frame is not None else None, tracks, step,
+                                    bank.open_nozzles, frozenset(own), bank.faulted))
             progress(frames, feed.total)
         # close what is still open and record it, then mark the run finished
         if app["open"]:
@@ -289,6 +308,28 @@ def evaluate_spray_run(seq_dir: str | Path, events_csv: str | Path, nozzles: str
         kw["camera_footprint_m"] = (float(np.nanmin(fp[:, 0])), float(np.nanmax(fp[:, 0])),
                                     float(np.nanmin(fp[:, 1])), float(np.nanmax(fp[:, 1])))
     return evaluate_spray(seq / "poses.csv", seq / "plants.csv", events_csv, nozzles, **kw)
+
+
+def evaluate_baseline_run(seq_dir: str | Path, nozzles: str | Path | Boom | None = None) -> Any:
+    """Score paper 000's motivating baseline on a simulated sequence: no tracking, every detection sprayed
+    in every frame (perfect detections and timing; its only fault is having no memory)."""
+    from rowsight.eval.spray import (
+        baseline_intervals_every_detection,
+        detections_in_view,
+        evaluate_spray_arrays,
+        read_plants_csv,
+        read_poses_csv,
+    )
+    from rowsight.io.calibration import load_camera
+
+    seq = Path(seq_dir)
+    boom = nozzles if isinstance(nozzles, Boom) else (default_boom() if nozzles is None else load_boom(nozzles))
+    fp = load_camera(seq / "calib.yaml").footprint_robot_m()
+    box = (float(np.nanmin(fp[:, 0])), float(np.nanmax(fp[:, 0])), float(np.nanmin(fp[:, 1])),
+           float(np.nanmax(fp[:, 1])))
+    poses, plants = read_poses_csv(seq / "poses.csv"), read_plants_csv(seq / "plants.csv")
+    intervals = baseline_intervals_every_detection(detections_in_view(poses, plants, box), poses, boom)
+    return evaluate_spray_arrays(poses, plants, intervals, boom, camera_footprint_m=box)
 
 
 def _checkpoint(trk: Any, planner: SprayPlanner, app: dict[str, Any]) -> dict[str, Any]:
@@ -364,4 +405,4 @@ def _redact(url: str) -> str:
     return url
 
 
-__all__ = ["SprayResult", "ValveCommand", "run_spray"]
+__all__ = ["SprayFrame", "SprayResult", "ValveCommand", "run_spray"]

@@ -15,9 +15,11 @@ Definitions
     * **Coverage** of a plant: fraction of its disc (``radius_m`` around its position; rasterised on
       ``cell_m`` cells, at most 2 mm) inside the union of all swept footprints. Per plant also
       ``sprays`` (open intervals whose swept footprint touches the disc) and the **double-sprayed** area:
-      cells covered by two or more different intervals; the plant is *double sprayed* when that exceeds
-      ``double_tolerance`` (2 %) of its area. Two nozzles whose footprints abut, each covering its half of a
-      plant, make two sprays but no double spray.
+      cells covered by two or more different *applications*; the plant is *double sprayed* when that
+      exceeds ``double_tolerance`` (2 %) of its area. An application is a set of intervals of different
+      nozzles that overlap in time: adjacent nozzles spraying one plant in one pass are one application even
+      where their swept strips overlap (they do when the robot turns); a later pass, or a valve that reopens
+      over a part it already sprayed, is a second one.
     * **Eligible** plants (crops only): those the boom *could* have covered completely after the plant was
       first seen: the union of every nozzle's footprint over the trajectory after ``t_seen + min_lead_s``
       covers at least ``eligible_coverage`` (99 %) of the disc. ``t_seen`` is the first pose whose camera
@@ -374,8 +376,10 @@ class SprayEval:
         mean_coverage: Mean coverage of the eligible crops (0–1).
         double_sprayed: Crops (eligible or not) with a double-sprayed area above the tolerance.
         sprays: Open intervals in the run.
-        sprays_missing: Open intervals meeting no plant disc at all.
+        sprays_missing: Open intervals meeting no plant disc at all (those cut short by the end of the
+            recording are counted apart, in ``sprays_cut_at_end``).
         sprays_on_weeds_only: Open intervals meeting weeds but no crop.
+        sprays_cut_at_end: Open intervals still open at the last pose that met no plant before it.
         open_nozzle_s: Sum of the open intervals' lengths, nozzle-seconds.
         chemical_ml: ``open_nozzle_s × flow``, millilitres.
         blanket_nozzle_s: Every nozzle open whenever the robot moves, nozzle-seconds.
@@ -392,6 +396,7 @@ class SprayEval:
     sprays: int
     sprays_missing: int
     sprays_on_weeds_only: int
+    sprays_cut_at_end: int
     open_nozzle_s: float
     chemical_ml: float
     blanket_nozzle_s: float
@@ -412,7 +417,7 @@ class SprayEval:
         """JSON-ready ``dict`` (``chemical_vs_blanket`` is ``None`` when undefined)."""
         d: dict[str, Any] = {k: getattr(self, k) for k in (
             "crops", "eligible", "covered_95", "covered_95_fraction", "mean_coverage", "double_sprayed",
-            "sprays", "sprays_missing", "sprays_on_weeds_only", "open_nozzle_s", "chemical_ml",
+            "sprays", "sprays_missing", "sprays_on_weeds_only", "sprays_cut_at_end", "open_nozzle_s", "chemical_ml",
             "blanket_nozzle_s", "blanket_ml")}
         r = self.chemical_vs_blanket
         d["chemical_vs_blanket"] = None if math.isnan(r) else r
@@ -434,7 +439,7 @@ def _disc_cells(radius_m: float, cell_m: float) -> F64:
     return np.column_stack([xx[keep], yy[keep]])
 
 
-def _sample_times(poses: PoseTrack, t0: float, t1: float, geo: BoomGeometry, rows: I64 | None = None) -> F64:
+def _sample_times(poses: PoseTrack, t0: float, t1: float, geo: BoomGeometry) -> F64:
     """Times in ``[t0, t1]`` (both included) at which every footprint moves less than a quarter of its
     shorter side between samples."""
     step = 0.25 * float(np.min(np.minimum(geo.length_m, geo.width_m)))
@@ -506,6 +511,28 @@ def _near_spans(poses: PoseTrack, px: float, py: float, reach: float, t_from: fl
     return spans
 
 
+def _applications(hits: list[tuple[float, float, NDArray[np.bool_], int]]) -> list[NDArray[np.bool_]]:
+    """Union of the covered cells of each application: intervals ``(t_open, t_close, cells, nozzle)`` of
+    different nozzles that overlap in time are joined (union-find)."""
+    group = list(range(len(hits)))
+
+    def root(a: int) -> int:
+        while group[a] != a:
+            group[a] = group[group[a]]
+            a = group[a]
+        return a
+
+    for a in range(len(hits)):
+        for b in range(a + 1, len(hits)):
+            if hits[a][3] != hits[b][3] and hits[b][0] < hits[a][1] and hits[a][0] < hits[b][1]:
+                group[root(b)] = root(a)
+    apps: dict[int, NDArray[np.bool_]] = {}
+    for a, (_, _, cov, _) in enumerate(hits):
+        g = root(a)
+        apps[g] = apps[g] | cov if g in apps else cov.copy()
+    return list(apps.values())
+
+
 # ------------------------------------------------------------------------------------------ evaluation
 def evaluate_spray_arrays(
     poses: PoseTrack,
@@ -550,11 +577,16 @@ def evaluate_spray_arrays(
 
     # misses
     crop_mask = plants.crop
-    missing = weeds_only = 0
-    for j, x, y, yaw in samples:
+    missing = weeds_only = cut_at_end = 0
+    t_last = float(poses.t_s[-1]) if len(poses) else 0.0
+    for m, (j, x, y, yaw) in enumerate(samples):
         hit = _footprint_meets_discs(x, y, yaw, geo, j, plants).any(axis=0) if len(plants) else np.zeros(0, bool)
         if not hit.any():
-            missing += 1
+            # a pulse the end of the recording cut short never had the chance to reach its plant
+            if float(intervals.t_close_s[m]) >= t_last - 1e-6:
+                cut_at_end += 1
+            else:
+                missing += 1
         elif not hit[crop_mask].any():
             weeds_only += 1
 
@@ -566,13 +598,20 @@ def evaluate_spray_arrays(
         cx, cy = cells[:, 0] + px, cells[:, 1] + py
         layers = np.zeros(len(cells), dtype=np.int32)
         touched = 0
-        for j, x, y, yaw in samples:
+        hits: list[tuple[float, float, NDArray[np.bool_], int]] = []
+        for m, (j, x, y, yaw) in enumerate(samples):
             if np.hypot(x - px, y - py).min() > reach + r:
                 continue
             cov = _covered(cx, cy, px, py, r, x, y, yaw, geo, j)
             if cov.any():
                 touched += 1
-                layers += cov
+                hits.append((float(intervals.t_open_s[m]), float(intervals.t_close_s[m]), cov, j))
+        # One application = intervals of *different* nozzles that overlap in time (adjacent nozzles of one
+        # pass, whose swept strips may overlap a little when the robot turns). A valve that reopens, or a
+        # later pass, is a second application: where it covers the same ground the plant is sprayed twice.
+        apps = _applications(hits)
+        for cov in apps:
+            layers += cov
         coverage = float(np.mean(layers > 0))
         dbl = float(np.mean(layers >= 2))
         # eligibility: the whole boom's sweep after the plant was seen
@@ -598,7 +637,7 @@ def evaluate_spray_arrays(
         crops=len(crops), eligible=len(el), covered_95=c95, covered_95_fraction=c95 / len(el) if el else 1.0,
         mean_coverage=float(np.mean([p.coverage for p in el])) if el else math.nan,
         double_sprayed=sum(p.double_sprayed for p in results), sprays=len(intervals),
-        sprays_missing=missing, sprays_on_weeds_only=weeds_only, open_nozzle_s=open_s,
+        sprays_missing=missing, sprays_cut_at_end=cut_at_end, sprays_on_weeds_only=weeds_only, open_nozzle_s=open_s,
         chemical_ml=open_s * geo.flow_ml_per_s, blanket_nozzle_s=len(geo) * moving_s,
         blanket_ml=len(geo) * moving_s * geo.flow_ml_per_s, plants=tuple(results),
     )

@@ -89,3 +89,25 @@ def draw_hud(image: NDArray[np.uint8], lines: list[str]) -> NDArray[np.uint8]:
     for k, text in enumerate(lines):
         put_label(out, text, (8, 24 + 24 * k), WHITE, 0.6)
     return out
+
+
+def draw_boom(image: NDArray[np.uint8], nozzles: list[int], open_nozzles: dict[int, int],
+              faulted: bool = False) -> NDArray[np.uint8]:
+    """A strip at the bottom of a copy of *image*: one cell per nozzle, lit while its valve is open."""
+    out = image.copy()
+    h, w = out.shape[:2]
+    n = max(len(nozzles), 1)
+    cell = w // n
+    y0 = h - 34
+    cv2.rectangle(out, (0, y0), (w, h), BLACK, -1)
+    # nozzle 0 is the leftmost on the robot (largest y): draw left to right
+    for k, nz in enumerate(nozzles):
+        x0 = k * cell + 4
+        on = nz in open_nozzles
+        color = CYAN if on else (70, 70, 70)
+        cv2.rectangle(out, (x0, y0 + 5), (x0 + cell - 8, h - 5), color, -1 if on else 2)
+        label = f"nozzle {nz}" + (f" #{open_nozzles[nz]}" if on and open_nozzles[nz] >= 0 else "")
+        put_label(out, label, (x0 + 4, h - 8), WHITE, 0.45)
+    if faulted:
+        put_label(out, "VALVE FAULT: spraying stopped", (8, y0 - 8), RED, 0.6)
+    return out
