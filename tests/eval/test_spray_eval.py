@@ -256,18 +256,15 @@ def test_every_detection_baseline_sprays_once_on_a_straight_run() -> None:
 
 
 def test_adjacent_nozzles_in_one_pass_are_one_application_even_when_turning() -> None:
-    # a plant on the seam between two strips, the robot turning: the swept strips overlap a little
+    # a plant on the seam between two strips while the robot yaws: the swept strips overlap near the seam
     t = np.arange(0.0, 6.0, 0.01)
-    yaw = 0.04 * np.sin(t)
-    x = -1.0 + np.cumsum(np.full(len(t), 0.005) * np.cos(yaw))
-    poses = PoseTrack(t, x, np.cumsum(0.005 * np.sin(yaw)), yaw)
-    plants = _plants((0.0, 0.0, 0.05))
-    t0, t1 = 0.0, float(t[-1])
-    ev = evaluate_spray_arrays(poses, plants, _iv((0, t0, t1), (1, t0, t1)), TWO)
-    assert ev.plants[0].sprays == 2 and not ev.plants[0].double_sprayed
-    # the same two strips in two separate passes are a double spray where they overlap
-    late = evaluate_spray_arrays(poses, plants, _iv((0, t0, 3.0), (0, 3.2, t1)), TWO)
-    assert late.plants[0].sprays <= 2
+    yaw = 0.05 * np.sin(3.0 * t)
+    poses = PoseTrack(t, -1.0 + 0.5 * t, np.zeros(len(t)), yaw)
+    plants = _plants((1.0, 0.0, 0.05))
+    both = _iv((0, 0.0, float(t[-1])), (1, 0.0, float(t[-1])))
+    ev = evaluate_spray_arrays(poses, plants, both, TWO)
+    p = ev.plants[0]
+    assert p.sprays == 2 and p.coverage == pytest.approx(1.0) and not p.double_sprayed
 
 
 def test_a_pulse_cut_by_the_end_of_the_recording_is_not_a_miss() -> None:
