@@ -10,7 +10,7 @@ from rowsight.core.config import config_defaults, constructor_defaults, from_map
 from rowsight.core.errors import ConfigError
 
 SHIPPED = yaml.safe_load(DEFAULT_CONFIG.read_text())
-NON_CONFIG_ARGS = {"camera"}  # runtime objects passed besides the config
+NON_CONFIG_ARGS = {"camera", "boom", "serial_port"}  # runtime objects, not config
 
 
 def test_shipped_yaml_is_generated_from_the_dataclasses():

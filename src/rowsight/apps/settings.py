@@ -25,6 +25,10 @@ COMPONENTS: dict[tuple[str, str], tuple[str, str, str]] = {
     ("tracker", "sort"): ("rowsight.track.sort", "SortTracker", "SortTrackerConfig"),
     ("tracker", "lettucetrack"): ("rowsight.track.lettucetrack", "LettuceTracker", "LettuceTrackConfig"),
     ("simulator", "topdown"): ("rowsight.sim.topdown.simulator", "TopDownSimulator", "TopDownSimConfig"),
+    ("planner", "spray"): ("rowsight.act.spray.planner", "SprayPlanner", "SprayPlannerConfig"),
+    ("driver", "simulated"): ("rowsight.act.drivers.simulated", "SimulatedDriver", "SimulatedDriverConfig"),
+    ("driver", "gpio"): ("rowsight.act.drivers.gpio", "GpioRelayDriver", "GpioRelayDriverConfig"),
+    ("driver", "serial"): ("rowsight.act.drivers.serial_relay", "SerialRelayDriver", "SerialRelayDriverConfig"),
 }
 
 

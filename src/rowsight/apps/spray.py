@@ -191,7 +191,8 @@ def run_spray(
         run = ledger.open_run(name, field=field_name, meta={"source": str(src), "tracker": tracker},
                               contiguous=True)
         run_id = run.run_id
-        app: dict[str, Any] = {"first_seen": {}, "open": {}, "fault": None, "last_det": []}
+        app: dict[str, Any] = {"first_seen": {}, "open": {}, "fault": None, "last_det": [], "sprayed": [],
+                               "released": []}
         resumed_from = run.last_frame
         if run.last_frame is not None:
             ck = run.checkpoint
@@ -204,6 +205,19 @@ def run_spray(
         treated = ledger.treated_ids(field_name, kind)
         own: set[int] = {t.plant_id for t in ledger.treatments(run_id=run_id)}
         start = (run.last_frame or 0) + 1
+
+        def is_treated(pid: int) -> bool:
+            """Treated by another run (asked for plants near the boom; the ledger is asked, not a stale cache,
+            so that robots sharing a field rarely plan the same plant; the claim decides in any case)."""
+            if pid in own:
+                return False
+            if pid in treated:
+                return True
+            if ledger.is_treated(field_name, pid, kind):
+                treated.add(pid)
+                return True
+            return False
+
         frames = claimed = sprayed = rejected = events_n = 0
         faults: list[str] = []
         last_f = run.last_frame or 0
@@ -224,11 +238,11 @@ def run_spray(
             tracks = trk.update(dets, image=image, odometry=odom, t_s=t_s)
             pose = trk.last_pose.T_field_robot  # type: ignore[attr-defined]
             if app["fault"] is None:
-                step = planner.step(t_s, pose, tracks, lambda pid: pid in treated and pid not in own)
+                step = planner.step(t_s, pose, tracks, is_treated)
             else:
                 step = PlanStep(t_s, kind, (), ())
             app["last_det"] = dets.xyxy.tolist()
-            commit = _frame_commit(run_id, f, t_s, pose, tracks, step, boom, app, own, kind)
+            commit, commands = _frame_commit(run_id, f, t_s, pose, tracks, step, boom, app, own, kind)
             commit = dataclasses.replace(commit, checkpoint=_checkpoint(trk, planner, app))
             res = ledger.commit(commit)
             if after_commit is not None:
@@ -238,10 +252,17 @@ def run_spray(
                 treated.add(pid)
             for pid in res.rejected:
                 treated.add(pid)
+            for pid, _, status in commit.status_updates:
+                if status == "released":
+                    own.discard(pid)
+                    treated.discard(pid)
             claimed += len(res.claimed)
             rejected += len(res.rejected)
-            dropped = {(e.nozzle, e.plant_id, e.action, e.t_s) for e in res.dropped_events}
-            send = [c for c in step.events if (c.nozzle, c.plant_id, c.action, c.t_s) not in dropped]
+            refused = set(res.rejected)
+            if refused:  # another writer treated these first: forget their pulses (the ledger dropped them)
+                app["open"] = {k: v for k, v in app["open"].items() if int(v) not in refused}
+                app["sprayed"] = [p for p in app["sprayed"] if p not in refused]
+            send = [cmd for cmd, e in zip(commands, commit.events, strict=True) if e.plant_id not in refused]
             sprayed += sum(1 for e in commit.events if e.action == "open" and e.plant_id not in res.rejected)
             events_n += len(commit.events) - len(res.dropped_events)
             if send and app["fault"] is None:
@@ -257,19 +278,28 @@ def run_spray(
                 on_frame(SprayFrame(f, t_s, frame.image if frame is not None else None, tracks, step,
                                     bank.open_nozzles, frozenset(own), bank.faulted))
             progress(frames, feed.total)
-        # close what is still open and record it, then mark the run finished
-        if app["open"]:
-            t_end = last_t + 1.0 / feed.frame_rate_hz if math.isfinite(last_t) else 0.0
-            closes = tuple(ValveEvent(t_end, last_f + 1, int(n), int(p), "close") for n, p in sorted(
-                ((int(k), int(v)) for k, v in app["open"].items())))
+        # close what is still open, settle every claim (sprayed, or released), then mark the run finished
+        t_end = last_t + 1.0 / feed.frame_rate_hz if math.isfinite(last_t) else 0.0
+        cut = {int(p) for p in planner.abort(t_end)} if math.isfinite(last_t) else set()
+        closes = tuple(ValveEvent(t_end, last_f + 1, int(n), int(p), "close") for n, p in sorted(
+            ((int(k), int(v)) for k, v in app["open"].items())))
+        app["open"] = {}
+        settle = []
+        pending_ids = {t.plant_id for t in ledger.treatments(run_id=run_id) if t.status == "planned"}
+        for pid in sorted(pending_ids):
+            if pid in cut or pid in app["sprayed"]:
+                if pid not in app["sprayed"]:
+                    app["sprayed"].append(pid)
+                settle.append((pid, kind, "sprayed"))
+            elif app["fault"] is None:
+                app["released"].append(pid)
+                settle.append((pid, kind, "released"))
+        if closes or settle:
             pose = trk.last_pose.T_field_robot  # type: ignore[attr-defined]
-            app["open"] = {}
             ledger.commit(FrameCommit(run_id, last_f + 1, t_end, pose.x_m, pose.y_m, pose.yaw_rad, events=closes,
-                                      checkpoint=_checkpoint(trk, planner, app)))
-            bank.close_all(t_end)
+                                      status_updates=tuple(settle), checkpoint=_checkpoint(trk, planner, app)))
             events_n += len(closes)
-        else:
-            bank.close_all(last_t if math.isfinite(last_t) else 0.0)
+        bank.close_all(t_end)
         if app["fault"] is not None:
             pending = [t.plant_id for t in ledger.treatments(run_id=run_id) if t.status == "planned"]
             if pending:
@@ -338,8 +368,9 @@ def _checkpoint(trk: Any, planner: SprayPlanner, app: dict[str, Any]) -> dict[st
 
 
 def _frame_commit(run_id: int, f: int, t_s: float, pose: Any, tracks: Tracks, step: PlanStep, boom: Boom,
-                  app: dict[str, Any], own: set[int], kind: str) -> FrameCommit:
-    """The ledger record of one frame (the checkpoint is added by the caller)."""
+                  app: dict[str, Any], own: set[int], kind: str) -> tuple[FrameCommit, list[ValveCommand]]:
+    """The ledger record of one frame (the checkpoint is added by the caller) and the valve commands that go
+    with its events (one per event, in order): only these may be sent, after the commit."""
     first_seen: dict[str, list[float]] = app["first_seen"]
     plants = []
     ok = np.isfinite(tracks.xy_field_m).all(axis=1)
@@ -364,21 +395,39 @@ def _frame_commit(run_id: int, f: int, t_s: float, pose: Any, tracks: Tracks, st
         claims.append(Treatment(pid, kind, t_s, f, dose, nozzle, pose.x_m, pose.y_m, pose.yaw_rad, run_id))
     claim_ids = {c.plant_id for c in claims}
     events = []
-    updates = []
+    commands: list[ValveCommand] = []
+    updates: list[tuple[int, str, str]] = []
     opened: dict[str, int] = app["open"]
+    sprayed: list[int] = app["sprayed"]
+
+    def mark(pid: int) -> None:
+        if (pid in own or pid in claim_ids) and pid not in sprayed:
+            sprayed.append(pid)
+            updates.append((pid, kind, "sprayed"))
+
     for c in step.events:
-        pid = c.plant_id if c.plant_id >= 0 else int(opened.get(str(c.nozzle), -1))
-        if pid < 0 or (pid not in own and pid not in claim_ids):
-            continue  # never for a plant this run has not claimed
-        events.append(ValveEvent(c.t_s, f, c.nozzle, pid, c.action))
         if c.action == "open":
+            pid = c.plant_id
+            if pid < 0 or (pid not in own and pid not in claim_ids):
+                continue  # never for a plant this run has not claimed
             opened[str(c.nozzle)] = pid
-            if (pid, kind, "sprayed") not in updates:
-                updates.append((pid, kind, "sprayed"))
+            mark(pid)
         else:
-            opened.pop(str(c.nozzle), None)
+            pid = int(opened.pop(str(c.nozzle), -1))  # a close ends the pulse its open started
+            if pid < 0:
+                continue
+        events.append(ValveEvent(c.t_s, f, c.nozzle, pid, c.action))
+        commands.append(c)
+    # plants covered by a pulse opened for a neighbour, and passes cut short, were sprayed too
+    for pid in (*step.completed, *step.interrupted):
+        mark(int(pid))
+    for pid in step.released:  # claimed, forgotten before any spray reached it: give the claim back
+        pid = int(pid)
+        if pid in own and pid not in sprayed and pid not in app["released"]:
+            app["released"].append(pid)
+            updates.append((pid, kind, "released"))
     return FrameCommit(run_id, f, t_s, pose.x_m, pose.y_m, pose.yaw_rad, plants=tuple(plants),
-                       claims=tuple(claims), status_updates=tuple(updates), events=tuple(events))
+                       claims=tuple(claims), status_updates=tuple(updates), events=tuple(events)), commands
 
 
 def _plant_xy(plants: list[PlantRecord], pid: int) -> tuple[float, float] | None:

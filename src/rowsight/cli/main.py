@@ -14,7 +14,7 @@ from typing import Annotated
 
 import typer
 
-from rowsight.cli.progress import err_console, progress_bar
+from rowsight.cli.progress import progress_bar
 
 app = typer.Typer(
     name="rowsight",
@@ -242,16 +242,16 @@ def main(argv: list[str] | None = None) -> None:
     except RowsightError as exc:
         if debug:
             traceback.print_exc()
-        err_console.print(f"error: {exc}", markup=False, highlight=False)
+        sys.stderr.write(f"error: {' '.join(str(exc).split())}\n")  # one line, never wrapped
         sys.exit(2)
     except OSError as exc:
         if debug:
             traceback.print_exc()
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
-        err_console.print(f"error: {where}{exc.strerror or exc}", markup=False, highlight=False)
+        sys.stderr.write(f"error: {where}{exc.strerror or exc}\n")
         sys.exit(2)
     except KeyboardInterrupt:
-        err_console.print("interrupted")
+        sys.stderr.write("interrupted\n")
         sys.exit(130)
 
 

@@ -129,3 +129,36 @@ simulator:
     odometry_scale_error: 0.01
     odometry_distance_noise: 0.02
     odometry_yaw_noise_rad_per_sqrt_m: 0.005
+planner:
+  spray:
+    kind: spray
+    margin_m: 0.01
+    min_overlap_m: 0.005
+    lookahead_s: 1.0
+    resolution_s: 0.002
+    min_speed_mps: 0.05
+    restart_distance_m: 0.01
+    speed_window_s: 0.25
+    accel_horizon_s: 0.2
+    resume_gap_m: 0.001
+    default_radius_m: 0.05
+    memory_m: 10.0
+    treat_once: true
+driver:
+  simulated:
+    nozzles: [0, 1, 2, 3]
+    fail_at: []
+    timeout_at: []
+    fault_probability: 0.0
+    timeout_probability: 0.0
+    seed: 0
+  gpio:
+    pins: null
+    active_high: true
+    pin_factory: null
+  serial:
+    port: /dev/ttyUSB0
+    channels: null
+    baudrate: 9600
+    timeout_s: 0.05
+    expect_echo: true

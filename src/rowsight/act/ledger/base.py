@@ -33,6 +33,9 @@ from rowsight.core.errors import InputError
 
 #: Treatment statuses: claimed but not yet sprayed; valve-open committed; driver fault.
 TREATMENT_STATUSES: tuple[str, ...] = ("planned", "sprayed", "failed")
+#: Status updates may also be ``"released"``: the run withdraws a ``planned`` claim it never sprayed (no valve
+#: event for the plant), deleting it so that a later run may treat the plant.
+STATUS_UPDATES: tuple[str, ...] = (*TREATMENT_STATUSES, "released")
 #: Valve event actions.
 VALVE_ACTIONS: tuple[str, ...] = ("open", "close")
 
@@ -182,7 +185,9 @@ class FrameCommit:
             for a plant already treated with that kind in the field is rejected (see
             :class:`CommitResult`), never raised.
         status_updates: ``(plant_id, kind, status)`` for treatments this run claimed;
-            ``"planned"`` may become ``"sprayed"`` or ``"failed"``; repeating a status is a no-op.
+            ``"planned"`` may become ``"sprayed"`` or ``"failed"``, or be ``"released"`` (the claim is
+            deleted: it was never sprayed, so a later run may treat the plant); repeating a status is a
+            no-op.
         events: valve events with this commit's ``frame``, in the order they happened.
         checkpoint: JSON-serialisable tracker/planner state at this frame, returned by
             :meth:`Ledger.open_run` on resume. ``None`` clears the stored one, so a resumed run never
@@ -218,7 +223,7 @@ class FrameCommit:
                 (
                     _as_int("FrameCommit", "status_updates plant_id", pid),
                     str(kind_),
-                    _choice("FrameCommit", "status_updates status", status, TREATMENT_STATUSES),
+                    _choice("FrameCommit", "status_updates status", status, STATUS_UPDATES),
                 )
             )
         object.__setattr__(self, "status_updates", tuple(updates))

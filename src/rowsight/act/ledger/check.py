@@ -77,9 +77,11 @@ def check_ledger(led: SqlLedger) -> LedgerCheck:
                  "(SELECT 1 FROM treatments t WHERE t.run_id = e.run_id AND t.plant_id = e.plant_id) "
                  "GROUP BY e.run_id, e.plant_id ORDER BY e.run_id, e.plant_id"),
                lambda r: f"run {r[0]}: {r[2]} valve event(s) for plant {r[1]}, which this run never claimed")
+        # A plant is sprayed by a pulse opened for it, or by one opened for a neighbour that ran over it
+        # (merged pulses): either way some valve of the run opened at or before it was marked.
         report(q("SELECT t.run_id, t.plant_id, t.kind FROM treatments t WHERE t.status = 'sprayed' AND NOT EXISTS "
-                 "(SELECT 1 FROM valve_events e WHERE e.run_id = t.run_id AND e.plant_id = t.plant_id "
-                 "AND e.action = 'open') ORDER BY t.run_id, t.plant_id"),
+                 "(SELECT 1 FROM valve_events e WHERE e.run_id = t.run_id AND e.action = 'open' AND "
+                 "(e.plant_id = t.plant_id OR e.frame <= t.status_frame)) ORDER BY t.run_id, t.plant_id"),
                lambda r: f"run {r[0]}: plant {r[1]} marked {r[2]!r} 'sprayed' without a valve-open event")
         report(q("SELECT r.run_id, r.name, COUNT(*) FROM treatments t JOIN runs r ON r.run_id = t.run_id "
                  "WHERE r.finished = 1 AND t.status = 'planned' GROUP BY r.run_id, r.name ORDER BY r.run_id"),

@@ -258,6 +258,14 @@ class SqlLedger:
                 raise InputError(self._source, f"status updates for treatments of run {c.run_id}", got)
             if row[2] == status:
                 continue
+            if status == "released":
+                if row[2] != "planned" or self._x(
+                    "SELECT 1 FROM valve_events WHERE run_id = ? AND plant_id = ? LIMIT 1", (c.run_id, pid)
+                ).fetchone() is not None or any(e.plant_id == pid for e in events):
+                    raise InputError(self._source, "a release of a planned claim no valve was opened for",
+                                     f"plant {pid} {kind!r} ({row[2]!r})")
+                self._x("DELETE FROM treatments WHERE treatment_id = ?", (row[0],))
+                continue
             if row[2] != "planned":
                 raise InputError(
                     self._source, "a status change from 'planned'", f"plant {pid} {kind!r}: {row[2]!r} -> {status!r}"
