@@ -42,14 +42,16 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((sc, seed, ev, base))
             print(f"{sc} seed {seed}: eligible {ev.eligible}, ≥95 % {ev.covered_95}, double {ev.double_sprayed}, "
                   f"missing {ev.sprays_missing}; baseline double {base.double_sprayed}")
-    lines = ["| scenario | seed | crops | eligible | coverage ≥ 95 % | mean coverage | double-sprayed | sprays "
-             "missing every plant | chemical (ml) | % of blanket | baseline double-sprayed | baseline chemical "
-             "(ml) | baseline % of blanket |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    head = ["scenario", "seed", "crops", "eligible", "coverage ≥ 95 %", "mean coverage", "double-sprayed",
+            "sprays missing every plant", "cut by the end of the run", "chemical (ml)", "% of blanket",
+            "baseline double-sprayed", "baseline chemical (ml)", "baseline % of blanket"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for sc, seed, ev, base in rows:
-        lines.append(f"| {sc} | {seed} | {ev.crops} | {ev.eligible} | {ev.covered_95} ({100 * ev.covered_95_fraction:.1f} %)"
-                     f" | {100 * ev.mean_coverage:.1f} % | {ev.double_sprayed} | {ev.sprays_missing} of {ev.sprays} | "
-                     f"{ev.chemical_ml:.1f} | {100 * ev.chemical_vs_blanket:.1f} | {base.double_sprayed} | "
-                     f"{base.chemical_ml:.1f} | {100 * base.chemical_vs_blanket:.1f} |")
+        cells = [sc, seed, ev.crops, ev.eligible, f"{ev.covered_95} ({100 * ev.covered_95_fraction:.1f} %)",
+                 f"{100 * ev.mean_coverage:.1f} %", ev.double_sprayed, f"{ev.sprays_missing} of {ev.sprays}",
+                 ev.sprays_cut_at_end, f"{ev.chemical_ml:.1f}", f"{100 * ev.chemical_vs_blanket:.1f}",
+                 base.double_sprayed, f"{base.chemical_ml:.1f}", f"{100 * base.chemical_vs_blanket:.1f}"]
+        lines.append("| " + " | ".join(map(str, cells)) + " |")
     text = "\n".join(lines)
     print(text)
     if a.markdown:
