@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from rowsight.core.boxes import box_iou
 from rowsight.core.errors import InputError, RowsightError
 from rowsight.eval.spray_once import SprayOnceCounts, spray_once_counts
-from rowsight.io.mot import MotRecords, read_mot, read_seqinfo
+from rowsight.io.mot import MotRecords, keep_first_rows, read_mot, read_seqinfo
 
 log = logging.getLogger(__name__)
 
@@ -113,21 +113,6 @@ def _import_trackeval() -> ModuleType:
     return trackeval
 
 
-def _keep_first(rec: MotRecords, what: str) -> MotRecords:
-    """Drop repeated ``(frame, id)`` rows, keeping the first of each, with a warning."""
-    if len(rec) < 2:
-        return rec
-    _, first = np.unique(np.column_stack([rec.frame, rec.ids]), axis=0, return_index=True)
-    if len(first) == len(rec):
-        return rec
-    keep = np.zeros(len(rec), dtype=bool)
-    keep[first] = True
-    i = int(np.flatnonzero(~keep)[0])
-    log.warning("%s: %d repeated (frame, id) row(s), first: frame %d id %d; kept the first of each",
-                what, len(rec) - len(first), rec.frame[i], rec.ids[i])
-    return rec.select(np.flatnonzero(keep))
-
-
 def _drop(rec: MotRecords, bad: NDArray[np.bool_], what: str, why: str) -> MotRecords:
     n = int(bad.sum())
     if n == 0:
@@ -147,8 +132,8 @@ def _prepare(
     tracks = _drop(tracks, tracks.frame < 1, t, "with a frame number < 1 (frames are 1-based)")
     gt = _drop(gt, ~np.isin(gt.classes, _PLANT_CLASSES), g, "whose class is not a plant (1 or -1)")
     gt = _drop(gt, gt.scores == 0, g, "marked 0 in the 'consider' column")
-    gt = _keep_first(_drop(gt, gt.ids < 0, g, "with a negative id"), g)
-    tracks = _keep_first(_drop(tracks, tracks.ids < 0, t, "with a negative id (detections?)"), t)
+    gt = keep_first_rows(_drop(gt, gt.ids < 0, g, "with a negative id"), g)
+    tracks = keep_first_rows(_drop(tracks, tracks.ids < 0, t, "with a negative id (detections?)"), t)
     if num_frames is None:
         n = gt.max_frame() if len(gt) else tracks.max_frame()
     else:

@@ -264,22 +264,26 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
         classes=a[:, 7].astype(np.int64),
         visibility=a[:, 8],
     )
-    if drop_duplicates and len(rec):
-        keyed = np.flatnonzero(rec.ids >= 0)
-        keep = rec.ids < 0  # detection rows (id -1) are never duplicates of each other
-        if len(keyed):
-            pairs = np.column_stack([rec.frame[keyed], rec.ids[keyed]])
-            _, first = np.unique(pairs, axis=0, return_index=True)
-            keep[keyed[first]] = True
-        dups = int((~keep).sum())
-        if dups:
-            i = int(np.flatnonzero(~keep)[0])
-            log.warning(
-                "%s: %d repeated (frame, id) row(s), first: frame %d id %d; kept the first of each",
-                p, dups, rec.frame[i], rec.ids[i],
-            )
-            rec = rec.select(np.flatnonzero(keep))
-    return rec
+    return keep_first_rows(rec, p) if drop_duplicates else rec
+
+
+def keep_first_rows(rec: MotRecords, source: str | Path) -> MotRecords:
+    """Drop repeated ``(frame, id)`` rows (ids ≥ 0), keeping the first of each, with one warning naming
+    *source*. Rows with id −1 (detections) are never duplicates of each other."""
+    if len(rec) < 2:
+        return rec
+    keyed = np.flatnonzero(rec.ids >= 0)
+    keep = rec.ids < 0
+    if len(keyed):
+        _, first = np.unique(np.column_stack([rec.frame[keyed], rec.ids[keyed]]), axis=0, return_index=True)
+        keep[keyed[first]] = True
+    dups = int((~keep).sum())
+    if not dups:
+        return rec
+    i = int(np.flatnonzero(~keep)[0])
+    log.warning("%s: %d repeated (frame, id) row(s), first: frame %d id %d; kept the first of each",
+                source, dups, rec.frame[i], rec.ids[i])
+    return rec.select(np.flatnonzero(keep))
 
 
 def format_mot_rows(rec: MotRecords, kind: str = "tracks") -> str:
