@@ -15,7 +15,6 @@ Run (the peers need their own venv, see ``bench/peers.py``; without it they are 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import emit
 from peers import PEERS, _pin_one_core, run_peer, run_rowsight
 from rowsight.eval.mot import evaluate_mot
 from rowsight.io.mot import read_mot
@@ -90,13 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         lines.append("Not run: " + "; ".join(f"{k}: {v}" for k, v in missing.items()))
     text = "\n".join(lines)
-    print(text)
-    if a.markdown:
-        a.markdown.parent.mkdir(parents=True, exist_ok=True)
-        a.markdown.write_text(text + "\n")
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps({"results": results, "status": status}, indent=1))
+    emit(text, a.markdown, a.json, {"results": results, "status": status})
     return 0
 
 

@@ -10,7 +10,6 @@ HOTA/IDF1 and the spray-once counts; duplicates are reported as a share of the g
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -18,6 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import emit
 from rowsight.apps.track import tracks_to_records
 from rowsight.detect.base import create_detector
 from rowsight.eval.detection import evaluate_detections
@@ -93,13 +95,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{np.mean([r['detection']['recall'] for r in runs]):.3f} |")
     text = f"Simulated runs, seeds {' '.join(map(str, a.seeds))} (sums over seeds; scores are means).\n\n" + \
         "\n".join(lines)
-    print(text)
-    if a.markdown:
-        a.markdown.parent.mkdir(parents=True, exist_ok=True)
-        a.markdown.write_text(text + "\n")
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(results, indent=1))
+    emit(text, a.markdown, a.json, results)
     return 0
 
 

@@ -12,10 +12,13 @@ in every frame (perfect detections and timing) on the same run.
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import emit
 from rowsight.apps.spray import evaluate_baseline_run, evaluate_spray_run, run_spray
 from rowsight.sim.topdown import TopDownSimulator, write_sequence
 
@@ -53,13 +56,7 @@ def main(argv: list[str] | None = None) -> int:
                  base.double_sprayed, f"{base.chemical_ml:.1f}", f"{100 * base.chemical_vs_blanket:.1f}"]
         lines.append("| " + " | ".join(map(str, cells)) + " |")
     text = "\n".join(lines)
-    print(text)
-    if a.markdown:
-        a.markdown.parent.mkdir(parents=True, exist_ok=True)
-        a.markdown.write_text(text + "\n")
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(results, indent=1))
+    emit(text, a.markdown, a.json, results)
     return 0
 
 

@@ -16,7 +16,6 @@ Three measurements, each in the same process so ratios are fair:
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tempfile
@@ -27,6 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import emit
 from peers import PEERS, _pin_one_core, run_peer, run_rowsight
 from rowsight.apps.detect import detections_to_records
 from rowsight.io.mot import SeqInfo, read_mot, write_mot, write_seqinfo
@@ -122,13 +122,7 @@ def main(argv: list[str] | None = None) -> int:
               f"CLI `rowsight track` on {c['frames']} frames of detections: {c['wall_s']:.1f} s wall, "
               f"{c['fps']:.0f} frames/s including start-up ({c['startup_s']:.2f} s for `--help`)."]
     text = "\n".join(lines)
-    print(text)
-    if a.markdown:
-        a.markdown.parent.mkdir(parents=True, exist_ok=True)
-        a.markdown.write_text(text + "\n")
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(out, indent=1))
+    emit(text, a.markdown, a.json, out)
     return 0
 
 

@@ -1,0 +1,18 @@
+"""Shared output plumbing of the benchmark scripts."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+
+def emit(text: str, markdown: Path | None = None, json_path: Path | None = None, data: Any = None) -> None:
+    """Print the result table and, when asked, write it as Markdown and the raw results as JSON."""
+    print(text)
+    if markdown:
+        markdown.parent.mkdir(parents=True, exist_ok=True)
+        markdown.write_text(text + "\n")
+    if json_path:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(data, indent=1))
