@@ -33,9 +33,9 @@ class Assignment:
     unmatched_cols: NDArray[np.int64]
 
     def __post_init__(self) -> None:
-        for name in ("matches", "unmatched_rows", "unmatched_cols"):
-            arr = getattr(self, name)
-            arr.setflags(write=False)
+        self.matches.flags.writeable = False
+        self.unmatched_rows.flags.writeable = False
+        self.unmatched_cols.flags.writeable = False
 
     def __len__(self) -> int:
         return len(self.matches)
@@ -71,7 +71,7 @@ def assign(cost: ArrayLike, max_cost: float) -> Assignment:
     valid = np.isfinite(c) & (c <= max_cost)
     if not valid.any():
         return _result(np.zeros((0, 2), dtype=np.int64), n, m)
-    if valid.sum(axis=0).max() <= 1 and valid.sum(axis=1).max() <= 1:
+    if np.count_nonzero(valid, axis=0).max() <= 1 and np.count_nonzero(valid, axis=1).max() <= 1:
         # no row or column has a choice: every allowed pair is in the optimum (a common fast path)
         return _result(np.argwhere(valid).astype(np.int64), n, m)
     # Each row may take one of n "unmatched" columns at the gate cost; a forbidden pair costs more than
@@ -89,16 +89,14 @@ def assign(cost: ArrayLike, max_cost: float) -> Assignment:
 
 
 def _result(pairs: NDArray[np.int64], n: int, m: int) -> Assignment:
-    pairs = pairs[np.argsort(pairs[:, 0], kind="stable")] if len(pairs) else pairs.reshape(0, 2)
+    if len(pairs) > 1 and (np.diff(pairs[:, 0]) < 0).any():
+        pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
+    pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
     free_rows = np.ones(n, dtype=bool)
     free_cols = np.ones(m, dtype=bool)
     free_rows[pairs[:, 0]] = False
     free_cols[pairs[:, 1]] = False
-    return Assignment(
-        matches=np.ascontiguousarray(pairs, dtype=np.int64),
-        unmatched_rows=np.flatnonzero(free_rows).astype(np.int64),
-        unmatched_cols=np.flatnonzero(free_cols).astype(np.int64),
-    )
+    return Assignment(matches=pairs, unmatched_rows=np.flatnonzero(free_rows), unmatched_cols=np.flatnonzero(free_cols))
 
 
 def assign_max_matches(cost: ArrayLike, max_cost: float = np.inf) -> Assignment:

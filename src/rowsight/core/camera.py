@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rowsight.core.errors import CalibrationError
-from rowsight.core.transforms import Transform3D
+from rowsight.core.transforms import Pose2D, Transform3D
 
 # Optical frame of a camera looking straight down with the image top towards the robot's front:
 # camera x (right in the image) = robot -y, camera y (down in the image) = robot -x, camera z = robot -z.
@@ -199,6 +199,16 @@ class Camera:
         uv = np.divide(p[:, :2], w, out=np.full((len(xy), 2), np.nan), where=front)
         return uv
 
+    def field_to_pixel(self, xy_field_m: ArrayLike, T_field_robot: Pose2D) -> NDArray[np.float64]:
+        """Ground points ``(N, 2)`` in the field frame → pixels ``(N, 2)``, for the robot at *T_field_robot*."""
+        xy = np.asarray(xy_field_m, dtype=np.float64).reshape(-1, 2)
+        if self.intrinsics.has_distortion or len(xy) == 0:
+            return self.ground_to_pixel(T_field_robot.inverse().apply(xy))
+        M = self._H_raw @ T_field_robot.inverse().matrix()  # field ground plane → image, one homography
+        p = xy @ M[:, :2].T + M[:, 2]
+        w = p[:, 2:3]
+        return np.divide(p[:, :2], w, out=np.full((len(xy), 2), np.nan), where=w > 1e-9)
+
     def undistort_pixels(self, uv_px: ArrayLike) -> NDArray[np.float64]:
         """Distorted pixels ``(N, 2)`` → normalised image coordinates ``(N, 2)`` (x/z, y/z)."""
         uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
@@ -209,8 +219,18 @@ class Camera:
             return cv2.undistortPoints(uv.reshape(-1, 1, 2), self._K, k.dist_array).reshape(-1, 2)
         return np.column_stack([(uv[:, 0] - k.cx_px) / k.fx_px, (uv[:, 1] - k.cy_px) / k.fy_px])
 
+    @cached_property
+    def _H_inv(self) -> NDArray[np.float64]:
+        return np.linalg.inv(self._H_raw)
+
     def pixel_to_ground(self, uv_px: ArrayLike) -> NDArray[np.float64]:
         """Pixels ``(N, 2)`` → ground points ``(N, 2)`` in robot metres; rays missing the ground → NaN."""
+        if not self.intrinsics.has_distortion:
+            uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+            Hi = self._H_inv  # inverse ground homography; the third coordinate is 1 / depth in the camera
+            p = uv @ Hi[:, :2].T + Hi[:, 2]
+            w = p[:, 2:3]
+            return np.divide(p[:, :2], w, out=np.full((len(uv), 2), np.nan), where=w > 1e-12)
         xn = self.undistort_pixels(uv_px)
         rays_c = np.column_stack([xn, np.ones(len(xn))])
         R, t = self.T_robot_camera.R, self.T_robot_camera.t_m

@@ -39,35 +39,36 @@ class Tracks:
         xyxy = np.array(self.xyxy, dtype=np.float64).reshape(-1, 4)
         if len(xyxy) != n:
             raise InputError(None, f"Tracks.xyxy of shape ({n}, 4)", f"shape {xyxy.shape}")
-        if n > 1 and not np.all(np.diff(np.sort(ids))):
-            raise InputError(None, "unique track ids within a frame", f"ids {sorted(ids.tolist())}")
-        if not np.all(np.isfinite(xyxy)):
+        if n > 1:
+            srt = np.sort(ids)
+            if (srt[1:] == srt[:-1]).any():
+                raise InputError(None, "unique track ids within a frame", f"ids {srt.tolist()}")
+        if not np.isfinite(xyxy).all():
             raise InputError(None, "finite track boxes", "NaN or inf")
         scores = np.ones(n) if self.scores is None else np.array(self.scores, dtype=np.float64).reshape(-1)
-        det = (
-            np.full(n, -1, dtype=np.int64)
-            if self.det_index is None
-            else np.array(self.det_index, dtype=np.int64).reshape(-1)
-        )
-        xy = (
-            np.full((n, 2), np.nan)
-            if self.xy_field_m is None
-            else np.array(self.xy_field_m, dtype=np.float64).reshape(-1, 2)
-        )
-        for name, arr in (("scores", scores), ("det_index", det), ("xy_field_m", xy)):
-            if len(arr) != n:
-                raise InputError(None, f"Tracks.{name} of length {n}", f"shape {arr.shape}")
+        det = (np.full(n, -1, dtype=np.int64) if self.det_index is None
+               else np.array(self.det_index, dtype=np.int64).reshape(-1))
+        xy = (np.full((n, 2), np.nan) if self.xy_field_m is None
+              else np.array(self.xy_field_m, dtype=np.float64).reshape(-1, 2))
+        if len(scores) != n or len(det) != n or len(xy) != n:
+            bad = next(k for k, v in (("scores", scores), ("det_index", det), ("xy_field_m", xy)) if len(v) != n)
+            raise InputError(None, f"Tracks.{bad} of length {n}", f"length {len((scores, det, xy)[0])}")
         data: dict[str, NDArray[Any]] = {}
-        for key, value in dict(self.data).items():
+        for key, value in self.data.items():
             arr = np.array(value)
             if arr.ndim == 0 or len(arr) != n:
                 raise InputError(None, f"Tracks.data[{key!r}] of length {n}", f"shape {arr.shape}")
-            arr.setflags(write=False)
+            arr.flags.writeable = False
             data[key] = arr
-        for name, arr in (("ids", ids), ("xyxy", xyxy), ("scores", scores), ("det_index", det), ("xy_field_m", xy)):
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        object.__setattr__(self, "data", data)
+        for arr in (ids, xyxy, scores, det, xy):
+            arr.flags.writeable = False
+        set_ = object.__setattr__
+        set_(self, "ids", ids)
+        set_(self, "xyxy", xyxy)
+        set_(self, "scores", scores)
+        set_(self, "det_index", det)
+        set_(self, "xy_field_m", xy)
+        set_(self, "data", data)
 
     @classmethod
     def empty(cls) -> Tracks:

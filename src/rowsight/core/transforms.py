@@ -39,11 +39,13 @@ class Pose2D:
     yaw_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("x_m", "y_m", "yaw_rad"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value):
-                raise InputError(None, f"a finite Pose2D.{name}", repr(value))
-            object.__setattr__(self, name, value)
+        x, y, yaw = float(self.x_m), float(self.y_m), float(self.yaw_rad)
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
+            bad = next(n for n, v in (("x_m", x), ("y_m", y), ("yaw_rad", yaw)) if not math.isfinite(v))
+            raise InputError(None, f"a finite Pose2D.{bad}", repr(getattr(self, bad)))
+        object.__setattr__(self, "x_m", x)
+        object.__setattr__(self, "y_m", y)
+        object.__setattr__(self, "yaw_rad", yaw)
 
     @staticmethod
     def identity() -> Pose2D:
@@ -83,10 +85,7 @@ class Pose2D:
         """Map points ``(N, 2)`` (metres) from the child frame into the parent frame."""
         pts = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        out = np.empty_like(pts)
-        out[:, 0] = c * pts[:, 0] - s * pts[:, 1] + self.x_m
-        out[:, 1] = s * pts[:, 0] + c * pts[:, 1] + self.y_m
-        return out
+        return pts @ np.array([[c, s], [-s, c]]) + np.array([self.x_m, self.y_m])
 
     def as_tuple(self) -> tuple[float, float, float]:
         return (self.x_m, self.y_m, self.yaw_rad)

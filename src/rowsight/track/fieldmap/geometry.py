@@ -19,8 +19,7 @@ def translate_fit(base: Pose2D, src_robot: NDArray[np.float64], dst_field: NDArr
 
 def border_flags(xyxy: NDArray[np.float64], W: int, H: int, margin: float) -> NDArray[np.bool_]:
     """``(N, 4)`` bool: the box touches the left, top, right, bottom image edge."""
-    return np.column_stack([xyxy[:, 0] <= margin, xyxy[:, 1] <= margin,
-                            xyxy[:, 2] >= W - margin, xyxy[:, 3] >= H - margin])
+    return np.concatenate([xyxy[:, 0:2] <= margin, xyxy[:, 2:4] >= np.array([W - margin, H - margin])], axis=1)
 
 
 def box_cost(det: NDArray[np.float64], edges: NDArray[np.bool_], pred: NDArray[np.float64],

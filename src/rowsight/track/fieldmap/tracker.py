@@ -188,6 +188,8 @@ class FieldMapTracker:
     def _predict(self, image: NDArray[np.uint8] | None, odometry: Odometry | None, dt_s: float,
                  det_xyxy: NDArray[np.float64]) -> tuple[Pose2D, str, float]:
         """Predicted ``T_prev_curr``, its source, and the uncertainty it adds (m)."""
+        if image is None and odometry is None and self._prev_odom is None:
+            return self._constant_velocity(dt_s)
         vo = EgoMotion.failed("no image", "image")
         if image is not None and self.use_images and self.camera is not None:
             if self._vo is None:
@@ -208,6 +210,9 @@ class FieldMapTracker:
         if od.ok:
             d = od.T_prev_curr
             return d, "odometry", 0.001 + 0.03 * math.hypot(d.x_m, d.y_m)
+        return self._constant_velocity(dt_s)
+
+    def _constant_velocity(self, dt_s: float) -> tuple[Pose2D, str, float]:
         v = self._velocity
         if self._blind_frames > 15:  # long without any evidence: do not extrapolate a stale velocity
             v = Pose2D(v.x_m * 0.9, v.y_m * 0.9, v.yaw_rad * 0.9)
@@ -245,10 +250,10 @@ class FieldMapTracker:
 
         xyxy = detections.xyxy
         n_det = len(xyxy)
-        centers = np.column_stack([(xyxy[:, 0] + xyxy[:, 2]) * 0.5, (xyxy[:, 1] + xyxy[:, 3]) * 0.5])
+        centers = (xyxy[:, 0:2] + xyxy[:, 2:4]) * 0.5
         g_robot = cam.pixel_to_ground(centers) if n_det else np.zeros((0, 2))
         valid_g = np.isfinite(g_robot).all(axis=1)
-        sizes = np.column_stack([xyxy[:, 2] - xyxy[:, 0], xyxy[:, 3] - xyxy[:, 1]])
+        sizes = xyxy[:, 2:4] - xyxy[:, 0:2]
         # a box is cut by the border when it reaches within the margin (widened for noisy detectors), or
         # when it is near the border and much smaller than a typical plant along the border's normal
         margin = max(self.border_margin_px, self._residual_m / cam.metres_per_pixel())
@@ -288,9 +293,8 @@ class FieldMapTracker:
             near = rows[np.linalg.norm(m.xy_field_m[rows] - [T_pred.x_m, T_pred.y_m], axis=1) < fp_r + 0.3]
             cand = near[np.isfinite(m.xy_field_m[near]).all(axis=1)]
 
-        def project(T: Pose2D, r: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-            pr = T.inverse().apply(m.xy_field_m[r]) if len(r) else np.zeros((0, 2))
-            return pr, cam.ground_to_pixel(pr) if len(r) else np.zeros((0, 2))
+        def project(T: Pose2D, r: NDArray[np.int64]) -> NDArray[np.float64]:
+            return cam.field_to_pixel(m.xy_field_m[r], T)
 
         det_to_row = np.full(n_det, -1, dtype=np.int64)
         T_corr = T_pred
@@ -298,7 +302,7 @@ class FieldMapTracker:
         mpp = cam.metres_per_pixel()
         if len(cand) and n_det:
             for _ in range(2):  # associate, correct the pose, associate again with the corrected pose
-                _, cand_px = project(T_corr, cand)
+                cand_px = project(T_corr, cand)
                 pred = self._predicted_boxes(cand, cand_px)
                 sw = np.where(m.n_size[cand] >= 3, 0.25, 0.0)
                 cost = box_cost(xyxy, edges, pred, sw) * mpp
@@ -326,7 +330,9 @@ class FieldMapTracker:
                 if moved + abs(T_corr.yaw_rad - T_before.yaw_rad) * 0.6 < 0.2 * self.gate_m:
                     break  # the association cannot change: skip the second pass
                 gate = min(base_gate + 2.0 * (0.005 if n_reg >= 3 else 0.02), self.max_gate_m)
-        cand_r, cand_px = project(T_corr, cand)
+        cand_px = project(T_corr, cand)
+        px_now = np.full((m.n + n_det, 2), np.nan)  # pixel position of each row's plant now (for the report)
+        px_now[cand] = cand_px
         vis = visible_fraction(self._predicted_boxes(cand, cand_px), W, H)
         is_matched = np.zeros(m.n, dtype=bool)
         is_matched[det_to_row[det_to_row >= 0]] = True
@@ -334,7 +340,8 @@ class FieldMapTracker:
         soft = np.flatnonzero((m.n_pos[cand] == 0) & ~is_matched[cand])
         free = np.flatnonzero((det_to_row < 0) & full)
         if len(soft) and len(free):
-            dist = np.linalg.norm(g_robot[free][:, None, :] - cand_r[soft][None, :, :], axis=2)
+            cand_r = T_corr.inverse().apply(m.xy_field_m[cand[soft]])
+            dist = np.linalg.norm(g_robot[free][:, None, :] - cand_r[None, :, :], axis=2)
             # at most half a plant away: a false positive beside the plant must not take it over
             soft_gate = min(self.max_gate_m, 0.5 * float(np.mean(self._median_size())) * mpp)
             a = assign(dist, max_cost=soft_gate)
@@ -379,7 +386,8 @@ class FieldMapTracker:
             ema = m.size_px[fr] + (sizes[fi] - m.size_px[fr]) / ks[:, None]
             m.size_px[fr] = np.where(first[:, None], sizes[fi], ema)
             m.n_size[fr] += 1
-            proj = cam.ground_to_pixel(T_corr.inverse().apply(m.xy_field_m[fr]))
+            proj = cam.field_to_pixel(m.xy_field_m[fr], T_corr)
+            px_now[fr] = proj
             m.offset_px[fr] += self.offset_smoothing * (centers[fi] - proj - m.offset_px[fr])
         pi = mi[~full[mi]]
         pr = det_to_row[pi]
@@ -436,11 +444,12 @@ class FieldMapTracker:
                 self._next_id += 1
 
         self.last_pose = PoseEstimate(T_corr, sigma, n_reg, source, lost)
-        return self._report(cam, det_to_row, detections, W, H, T_corr, trusted, cand, vis)
+        return self._report(cam, det_to_row, detections, W, H, trusted, cand, vis, px_now)
 
     # ------------------------------------------------------------------ output
     def _report(self, cam: Camera, det_to_row: NDArray[np.int64], detections: Detections, W: int, H: int,
-                T: Pose2D, trusted: bool, cand: NDArray[np.int64], vis: NDArray[np.float64]) -> Tracks:
+                trusted: bool, cand: NDArray[np.int64], vis: NDArray[np.float64],
+                px_now: NDArray[np.float64]) -> Tracks:
         m = self.map
         frame = self.frame
         di = np.flatnonzero(det_to_row >= 0)
@@ -462,7 +471,7 @@ class FieldMapTracker:
         if len(r_arr) == 0:
             return Tracks.empty()
         xy = m.xy_field_m[r_arr]
-        px = cam.ground_to_pixel(T.inverse().apply(xy))
+        px = px_now[r_arr]
         boxes = self._predicted_boxes(r_arr, px)
         use_det = d_arr >= 0
         det_boxes = detections.xyxy[np.maximum(d_arr, 0)]
@@ -471,10 +480,7 @@ class FieldMapTracker:
         # at the image border the detection's partial box is more exact than the map's clipped box
         at_border = use_det & refine & touches_border(det_boxes, W, H, self.border_margin_px)
         final[at_border] = (1 - self.border_blend) * final[at_border] + self.border_blend * det_boxes[at_border]
-        final[:, 0] = np.clip(final[:, 0], 0, W)
-        final[:, 2] = np.clip(final[:, 2], 0, W)
-        final[:, 1] = np.clip(final[:, 1], 0, H)
-        final[:, 3] = np.clip(final[:, 3], 0, H)
+        np.clip(final, 0.0, np.array([W, H, W, H], dtype=np.float64), out=final)
         sel = (final[:, 2] - final[:, 0] >= 1.0) & (final[:, 3] - final[:, 1] >= 1.0)
         scores = np.where(use_det, detections.scores[np.maximum(d_arr, 0)], 0.5)
         radius = 0.25 * (m.size_px[r_arr, 0] + m.size_px[r_arr, 1]) * cam.metres_per_pixel()
@@ -504,7 +510,7 @@ class FieldMapTracker:
         if unknown.any():
             size[unknown] = self._median_size()
         half = size * 0.5
-        return np.column_stack([px - half, px + half]) if len(rows) else np.zeros((0, 4))
+        return np.concatenate([px - half, px + half], axis=1) if len(rows) else np.zeros((0, 4))
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
