@@ -14,7 +14,7 @@ from rowsight.io.mot import read_mot
 from rowsight.sim.replay import ReplayNoise, replay_detections, run_tracker
 from rowsight.track.egomotion import ImageEgoMotion, odometry_delta
 from rowsight.track.fieldmap import FieldMapTracker
-from rowsight.track.fieldmap.relocalize import relocalize
+from rowsight.track.fieldmap.relocalize import relocalize, relocalize_any_heading
 from rowsight.track.registration import fit_rigid_2d
 from tests.conftest import shared_data
 from tests.track.fields import back_and_forth, detections, forward, ground_truth, id_map, make_field
@@ -171,3 +171,18 @@ def test_lettucemot_bf1_replay_meets_the_floors(seed):
     assert m.spray.duplicates == 0
     assert m.idf1 >= 97.0
     assert m.hota >= 85.0
+
+
+def test_any_heading_search_finds_a_turned_robot_and_refuses_symmetric_rows():
+    rng = np.random.default_rng(3)
+    pts = rng.uniform([0, -0.5], [4, 0.5], (40, 2))  # an irregular scatter of plants
+    truth = Pose2D(2.0, 0.1, 2.4)  # the robot came back turned by more than 130 degrees
+    view = pts[np.linalg.norm(pts - [2.0, 0.1], axis=1) < 0.6]
+    res = relocalize_any_heading(truth.inverse().apply(view), pts, (1.0, 0.0), search_radius_m=4.0, tol_m=0.01)
+    assert res.ok
+    assert res.T_field_robot.as_tuple() == pytest.approx(truth.as_tuple(), abs=1e-6)
+    xs = np.arange(0, 4.0, 0.3)
+    rows = np.column_stack([np.concatenate([xs, xs]), np.repeat([-0.15, 0.15], len(xs))])
+    view = rows[np.abs(rows[:, 0] - 2.0) < 0.5]
+    res = relocalize_any_heading(truth.inverse().apply(view), rows, (1.0, 0.0), search_radius_m=4.0)
+    assert not res.ok and res.reason == "ambiguous"

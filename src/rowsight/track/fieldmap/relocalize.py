@@ -105,3 +105,96 @@ def relocalize(
     ok = matched < len(m)
     refined = fit_rigid_2d(det_robot_m[ok], m[matched[ok]], allow_rotation=int(ok.sum()) >= 3)
     return Relocalization(True, refined, count, runner, "")
+
+
+def relocalize_any_heading(
+    det_robot_m: NDArray[np.float64],
+    map_xy_field_m: NDArray[np.float64],
+    centre_field_m: tuple[float, float],
+    search_radius_m: float,
+    tol_m: float = 0.02,
+    min_inliers: int = 3,
+    min_fraction: float = 0.6,
+    max_hypotheses: int = 20000,
+) -> Relocalization:
+    """Global search with unknown heading: two-point hypotheses, scored on every detection.
+
+    Every pair of detections is paired with every pair of map plants (within *search_radius_m* of
+    *centre_field_m*) that lies the same distance apart (± 2 *tol_m*); each pairing fixes a rigid transform,
+    which is scored by the detections landing on map plants. Used when the robot may have turned arbitrarily
+    while nothing was in view (detections alone, no odometry). Refuses to decide when a rival pose away from
+    the best one is as well supported.
+
+    Args:
+        det_robot_m: ``(K, 2)`` detection ground points in the robot frame (unclipped boxes only).
+        map_xy_field_m: ``(M, 2)`` map plant positions.
+        centre_field_m: Where to search around, field metres.
+        search_radius_m: Map plants farther than this from the centre are not considered.
+        tol_m: Inlier distance. Raising it tolerates worse maps and admits more rivals.
+        min_inliers: Fewest inliers to accept.
+        min_fraction: Fewest inliers as a fraction of the detections.
+        max_hypotheses: Cap on scored hypotheses (the closest-distance pairings are kept).
+    """
+    K = len(det_robot_m)
+    prior = Pose2D(float(centre_field_m[0]), float(centre_field_m[1]), 0.0)
+    if K < 3:
+        return Relocalization(False, prior, reason="too few detections")
+    near = map_xy_field_m[np.linalg.norm(map_xy_field_m - np.asarray(centre_field_m), axis=1) < search_radius_m]
+    if len(near) < 3:
+        return Relocalization(False, prior, reason="no map nearby")
+    di, dj = np.triu_indices(K, 1)
+    mi, mj = np.triu_indices(len(near), 1)
+    d_det = np.linalg.norm(det_robot_m[di] - det_robot_m[dj], axis=1)
+    d_map = np.linalg.norm(near[mi] - near[mj], axis=1)
+    order = np.argsort(d_map)
+    d_sorted = d_map[order]
+    hyp_a, hyp_b = [], []
+    for p in range(len(di)):
+        lo = np.searchsorted(d_sorted, d_det[p] - 2 * tol_m)
+        hi = np.searchsorted(d_sorted, d_det[p] + 2 * tol_m)
+        q = order[lo:hi]
+        if len(q):
+            hyp_a.append(np.full(len(q), p))
+            hyp_b.append(q)
+    if not hyp_a:
+        return Relocalization(False, prior, reason="weak")
+    pa, qb = np.concatenate(hyp_a), np.concatenate(hyp_b)
+    # both orientations of each map pair
+    src0, src1 = det_robot_m[di[pa]], det_robot_m[dj[pa]]
+    dst0 = np.concatenate([near[mi[qb]], near[mj[qb]]])
+    dst1 = np.concatenate([near[mj[qb]], near[mi[qb]]])
+    src0, src1 = np.concatenate([src0, src0]), np.concatenate([src1, src1])
+    if len(src0) > max_hypotheses:
+        err = np.abs(np.linalg.norm(src1 - src0, axis=1) - np.linalg.norm(dst1 - dst0, axis=1))
+        keep = np.argsort(err)[:max_hypotheses]
+        src0, src1, dst0, dst1 = src0[keep], src1[keep], dst0[keep], dst1[keep]
+    ang = (np.arctan2(dst1[:, 1] - dst0[:, 1], dst1[:, 0] - dst0[:, 0])
+           - np.arctan2(src1[:, 1] - src0[:, 1], src1[:, 0] - src0[:, 0]))
+    c, s = np.cos(ang), np.sin(ang)
+    mid_s, mid_d = 0.5 * (src0 + src1), 0.5 * (dst0 + dst1)
+    tx = mid_d[:, 0] - (c * mid_s[:, 0] - s * mid_s[:, 1])
+    ty = mid_d[:, 1] - (s * mid_s[:, 0] + c * mid_s[:, 1])
+    # every detection under every hypothesis
+    X = c[:, None] * det_robot_m[None, :, 0] - s[:, None] * det_robot_m[None, :, 1] + tx[:, None]
+    Y = s[:, None] * det_robot_m[None, :, 0] + c[:, None] * det_robot_m[None, :, 1] + ty[:, None]
+    tree = cKDTree(near)
+    d, idx = tree.query(np.column_stack([X.ravel(), Y.ravel()]), distance_upper_bound=tol_m)
+    d = d.reshape(len(ang), K)
+    inl = np.isfinite(d)
+    count = inl.sum(axis=1)
+    score = count - np.where(inl, d, tol_m).sum(axis=1) / (tol_m * K) * 0.5
+    best = int(np.argmax(score))
+    n_best = int(count[best])
+    # a rival is any clearly different pose: elsewhere, or the same place at another heading (a two-row
+    # lattice maps onto itself turned by half a turn)
+    dyaw = np.abs((ang - ang[best] + np.pi) % (2 * np.pi) - np.pi)
+    far = (np.hypot(tx - tx[best], ty - ty[best]) > 3 * tol_m) | (dyaw > 0.1)
+    runner = int(count[far].max()) if far.any() else 0
+    if n_best < max(min_inliers, math.ceil(min_fraction * K)):
+        return Relocalization(False, prior, n_best, runner, "weak")
+    if runner >= n_best - 1:  # with any heading allowed, demand a clear margin
+        return Relocalization(False, prior, n_best, runner, "ambiguous")
+    matched = idx.reshape(len(ang), K)[best]
+    ok = matched < len(near)
+    refined = fit_rigid_2d(det_robot_m[ok], near[matched[ok]])
+    return Relocalization(True, refined, n_best, runner, "")

@@ -32,7 +32,7 @@ from rowsight.track.base import TRACKERS
 from rowsight.track.egomotion import EgoMotion, ImageEgoMotion, odometry_delta
 from rowsight.track.fieldmap.geometry import border_flags, box_cost, inferred_ground, translate_fit, visible_fraction
 from rowsight.track.fieldmap.plant_map import PlantMap
-from rowsight.track.fieldmap.relocalize import relocalize
+from rowsight.track.fieldmap.relocalize import relocalize, relocalize_any_heading
 from rowsight.track.registration import fit_rigid_2d
 
 log = logging.getLogger(__name__)
@@ -60,6 +60,7 @@ class FieldMapTrackerConfig:
     border_margin_px: float = 8.0
     relocalize_sigma_m: float = 0.06
     relocalize_tol_m: float = 0.02
+    global_search_sigma_m: float = 0.3
     lost_patience_frames: int = 45
     vo_weight: float = 0.7
     max_accel_mps2: float = 3.0
@@ -108,6 +109,8 @@ class FieldMapTracker:
         border_margin_px: Boxes within this many pixels of the image edge count as clipped.
         relocalize_sigma_m: Pose uncertainty (m) beyond which a global search against the map runs.
         relocalize_tol_m: Inlier distance of the global search.
+        global_search_sigma_m: Pose uncertainty (m) beyond which the search also tries every heading (long
+            blind stretches without images or odometry, where the robot may have turned).
         lost_patience_frames: While lost near mapped plants, new ids are withheld this many frames.
         vo_weight: Weight of image ego-motion against wheel odometry when both are available.
         max_accel_mps2: Largest change of the robot's speed the motion model accepts per second (also
@@ -136,6 +139,7 @@ class FieldMapTracker:
         border_margin_px: float = 8.0,
         relocalize_sigma_m: float = 0.06,
         relocalize_tol_m: float = 0.02,
+        global_search_sigma_m: float = 0.3,
         lost_patience_frames: int = 45,
         vo_weight: float = 0.7,
         max_accel_mps2: float = 3.0,
@@ -159,6 +163,7 @@ class FieldMapTracker:
         self.border_margin_px = border_margin_px
         self.relocalize_sigma_m = relocalize_sigma_m
         self.relocalize_tol_m = relocalize_tol_m
+        self.global_search_sigma_m = global_search_sigma_m
         self.lost_patience_frames = lost_patience_frames
         self.vo_weight = vo_weight
         self.max_accel_mps2 = max_accel_mps2
@@ -272,17 +277,23 @@ class FieldMapTracker:
         rows = np.flatnonzero(m.alive[: m.n])
         # ---- relocalise when the pose is too uncertain for local matching
         lost = False
-        if sigma > self.relocalize_sigma_m and m.n and full.sum() >= 2:
+        if sigma > self.relocalize_sigma_m and m.n:
             conf = rows[m.ids[rows] >= 0]
-            if len(conf):
-                rel = relocalize(g_robot[full], m.xy_field_m[conf], T_pred,
-                                 search_radius_m=min(3.0 * sigma + 0.1, 5.0), tol_m=self.relocalize_tol_m,
-                                 yaw_offsets_rad=(0.0, -0.03, 0.03, -0.07, 0.07))
+            if len(conf) and full.sum() >= 2:
+                if sigma > self.global_search_sigma_m:
+                    # long blind (no images, no odometry): the robot may have turned anywhere
+                    rel = relocalize_any_heading(g_robot[full], m.xy_field_m[conf], (T_pred.x_m, T_pred.y_m),
+                                                 search_radius_m=min(3.0 * sigma + 1.0, 8.0),
+                                                 tol_m=self.relocalize_tol_m)
+                else:
+                    rel = relocalize(g_robot[full], m.xy_field_m[conf], T_pred,
+                                     search_radius_m=min(3.0 * sigma + 0.1, 5.0), tol_m=self.relocalize_tol_m,
+                                     yaw_offsets_rad=(0.0, -0.03, 0.03, -0.07, 0.07))
                 if rel.ok:
                     T_pred, sigma = rel.T_field_robot, 0.01
                     source += "+relocalized"
                 elif rel.reason != "no map nearby":
-                    lost = True
+                    lost = True  # seen plants, near mapped ones, but cannot tell which: no new ids for now
         base_gate = max(self.gate_m, 3.0 * self._residual_m)
         gate = min(base_gate + 2.0 * sigma, self.max_gate_m)
 
@@ -314,7 +325,10 @@ class FieldMapTracker:
                 det_to_row[:] = -1
                 det_to_row[a.rows] = cand[a.cols]
                 mr = cand[a.cols]
-                ok = full[a.rows] & (m.n_pos[mr] >= 1) & ((m.ids[mr] >= 0) | (m.hits[mr] >= 2))
+                # while the pose is uncertain only confirmed plants may anchor it: candidates created in
+                # that state sit wherever the uncertain pose put them
+                anchor = (m.ids[mr] >= 0) | ((m.hits[mr] >= 2) & (sigma <= self.relocalize_sigma_m))
+                ok = full[a.rows] & (m.n_pos[mr] >= 1) & anchor
                 src_pts = g_robot[a.rows[ok]]
                 dst_pts = m.xy_field_m[mr[ok]]
                 n_reg = len(src_pts)
@@ -369,7 +383,8 @@ class FieldMapTracker:
         if n_reg >= 3:  # track the typical association residual: noisy detectors widen the gate
             med_cost = float(np.sort(match_cost)[len(match_cost) // 2])
             self._residual_m += 0.05 * (med_cost - self._residual_m)
-        self._lost_frames = self._lost_frames + 1 if lost else 0
+        # patience counts frames seen while lost (blind frames do not use it up)
+        self._lost_frames = (self._lost_frames + (1 if n_det else 0)) if lost else 0
         trusted = n_reg >= 2 or (n_reg >= 1 and sigma < 0.03) or (frame == 1)
 
         # ---- update matched plants (rows are unique: the assignment is one-to-one)
