@@ -66,3 +66,19 @@ def test_a_corrupted_ledger_file_is_refused_and_left_untouched(bf_sequence, tmp_
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and str(bad) in lines[0]
     assert bad.read_bytes() == before
+
+
+@pytest.mark.slow
+def test_a_driver_fault_stops_spraying_and_is_recorded(bf_sequence, tmp_path):
+    url = f"sqlite:///{tmp_path / 'l.db'}"
+    res = run_spray(bf_sequence, url, tmp_path / "out", driver_options={"fail_at": (4,)})
+    assert res.faults, "the fault must be reported"
+    with open_ledger(url) as led:
+        info = led.open_run("seq")
+        statuses = {t.status for t in led.treatments(run_id=info.run_id)}
+        events = led.valve_events(info.run_id)
+        assert led.check().ok
+    assert "failed" in statuses or "sprayed" in statuses
+    assert "planned" not in statuses  # every claim settled
+    opens = [e for e in events if e.action == "open"]
+    assert len(opens) <= 3  # the fifth command failed: nothing opened after it

@@ -266,7 +266,12 @@ def run_spray(
             sprayed += sum(1 for e in commit.events if e.action == "open" and e.plant_id not in res.rejected)
             events_n += len(commit.events) - len(res.dropped_events)
             if send and app["fault"] is None:
-                bank.apply(send)
+                results = bank.apply(send)
+                for cmd, r in zip(send, results, strict=True):
+                    if cmd.action == "open" and cmd.plant_id >= 0:
+                        app.setdefault("acked" if r.ok else "refused", []).append(int(cmd.plant_id))
+                        if not r.ok:
+                            app.setdefault("failed_ids", []).append(int(cmd.plant_id))
                 if bank.faulted and bank.fault is not None:
                     fault = bank.fault
                     app["fault"] = {"t_s": fault.t_s, "reason": fault.reason, "plants": list(fault.plant_ids)}
@@ -286,8 +291,12 @@ def run_spray(
         app["open"] = {}
         settle = []
         pending_ids = {t.plant_id for t in ledger.treatments(run_id=run_id) if t.status == "planned"}
+        refused_now = {int(p) for p in app.pop("refused", [])} | {int(p) for p in app.get("failed_ids", [])}
+        acked_now = {int(p) for p in app.pop("acked", [])}
         for pid in sorted(pending_ids):
-            if pid in cut or pid in app["sprayed"]:
+            if pid in refused_now:
+                settle.append((pid, kind, "failed"))
+            elif pid in cut or pid in app["sprayed"] or pid in acked_now:
                 if pid not in app["sprayed"]:
                     app["sprayed"].append(pid)
                 settle.append((pid, kind, "sprayed"))
@@ -410,17 +419,25 @@ def _frame_commit(run_id: int, f: int, t_s: float, pose: Any, tracks: Tracks, st
             pid = c.plant_id
             if pid < 0 or (pid not in own and pid not in claim_ids):
                 continue  # never for a plant this run has not claimed
-            opened[str(c.nozzle)] = pid
-            mark(pid)
+            opened[str(c.nozzle)] = pid  # 'sprayed' comes with the driver's acknowledgement (next commit)
         else:
             pid = int(opened.pop(str(c.nozzle), -1))  # a close ends the pulse its open started
             if pid < 0:
                 continue
         events.append(ValveEvent(c.t_s, f, c.nozzle, pid, c.action))
         commands.append(c)
+    # opens the driver acknowledged (or refused) after the previous commit
+    for pid in app.pop("acked", []):
+        mark(int(pid))
+    for pid in app.pop("refused", []):
+        pid = int(pid)
+        if pid in own and pid not in sprayed and (pid, kind, "failed") not in updates:
+            sprayed.append(pid)  # settled: never retried by this run
+            updates.append((pid, kind, "failed"))
     # plants covered by a pulse opened for a neighbour, and passes cut short, were sprayed too
     for pid in (*step.completed, *step.interrupted):
-        mark(int(pid))
+        if int(pid) not in app.get("failed_ids", []):
+            mark(int(pid))
     for pid in step.released:  # claimed, forgotten before any spray reached it: give the claim back
         pid = int(pid)
         if pid in own and pid not in sprayed and pid not in app["released"]:
