@@ -71,9 +71,15 @@ def assign(cost: ArrayLike, max_cost: float) -> Assignment:
     valid = np.isfinite(c) & (c <= max_cost)
     if not valid.any():
         return _result(np.zeros((0, 2), dtype=np.int64), n, m)
-    if np.count_nonzero(valid, axis=0).max() <= 1 and np.count_nonzero(valid, axis=1).max() <= 1:
-        # no row or column has a choice: every allowed pair is in the optimum (a common fast path)
-        return _result(np.argwhere(valid).astype(np.int64), n, m)
+    # Fast path: every row taking its cheapest allowed column is a lower bound of the objective; when no
+    # two rows want the same column it is feasible, hence optimal (the common case of separated plants).
+    masked = np.where(valid, c, np.inf)
+    best = masked.argmin(axis=1)
+    has = valid[np.arange(n), best]
+    chosen = best[has]
+    if len(np.unique(chosen)) == len(chosen):
+        rows_ = np.flatnonzero(has)
+        return _result(np.column_stack([rows_, chosen]).astype(np.int64), n, m)
     # Each row may take one of n "unmatched" columns at the gate cost; a forbidden pair costs more than
     # that, so it is never chosen. The unmatched cost sits a hair above the gate so that a pair costing
     # exactly the gate is matched.

@@ -220,6 +220,49 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
         text = p.read_text(errors="replace")
     except OSError as exc:
         raise InputError(p, "a readable MOTChallenge text file", exc.strerror or str(exc)) from None
+    a = _parse_uniform(text)
+    if a is None:
+        a = _parse_rows(p, text)
+    if a is None:
+        return MotRecords.empty()
+    rec = MotRecords(
+        frame=a[:, 0].astype(np.int64),
+        ids=a[:, 1].astype(np.int64),
+        xyxy=xywh_to_xyxy(a[:, 2:6]),
+        scores=a[:, 6],
+        classes=a[:, 7].astype(np.int64),
+        visibility=a[:, 8],
+    )
+    return keep_first_rows(rec, p) if drop_duplicates else rec
+
+
+def _parse_uniform(text: str) -> NDArray[np.float64] | None:
+    """Fast path: every line has the same number (6–10) of comma-separated finite numbers that pass the
+    checks of :func:`_parse_rows`. Returns ``(N, 9)``, or ``None`` to fall back to the line-by-line parser
+    (which also produces the exact error message)."""
+    lines = text.split("\n")
+    if lines and lines[-1].strip() == "":
+        lines.pop()
+    if not lines or any(not ln or ln[0] == "#" for ln in lines):
+        return None
+    ncol = lines[0].count(",") + 1
+    if not 6 <= ncol <= 10 or text.count(",") != len(lines) * (ncol - 1):
+        return None
+    try:
+        a = np.array(",".join(lines).replace("\r", "").split(","), dtype=np.float64).reshape(len(lines), ncol)
+    except ValueError:
+        return None
+    if not np.isfinite(a).all() or (a[:, 0] < 1).any() or (a[:, 0] != np.round(a[:, 0])).any():
+        return None
+    if (a[:, 1] != np.round(a[:, 1])).any() or (a[:, 4] < 0).any() or (a[:, 5] < 0).any():
+        return None
+    if ncol < 9:
+        a = np.hstack([a, np.full((len(a), 9 - ncol), -1.0)])
+    return a[:, :9]
+
+
+def _parse_rows(p: Path, text: str) -> NDArray[np.float64] | None:
+    """Line-by-line parser with one-line errors naming file, line and column."""
     rows: list[list[float]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
@@ -253,18 +296,7 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
             raise InputError(where, "non-negative width and height", f"{vals[4]:g}, {vals[5]:g}")
         vals += [-1.0] * (9 - len(vals))
         rows.append(vals[:9])
-    if not rows:
-        return MotRecords.empty()
-    a = np.asarray(rows, dtype=np.float64)
-    rec = MotRecords(
-        frame=a[:, 0].astype(np.int64),
-        ids=a[:, 1].astype(np.int64),
-        xyxy=xywh_to_xyxy(a[:, 2:6]),
-        scores=a[:, 6],
-        classes=a[:, 7].astype(np.int64),
-        visibility=a[:, 8],
-    )
-    return keep_first_rows(rec, p) if drop_duplicates else rec
+    return np.asarray(rows, dtype=np.float64) if rows else None
 
 
 def keep_first_rows(rec: MotRecords, source: str | Path) -> MotRecords:
