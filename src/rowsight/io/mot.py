@@ -12,6 +12,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -336,17 +337,19 @@ def format_mot_rows(rec: MotRecords, kind: str = "tracks") -> str:
         return ""
     xywh = xyxy_to_xywh(rec.xyxy)
     order = np.lexsort((rec.ids, rec.frame))
-    lines = []
-    for i in order:
-        left, top, w, h = xywh[i]
-        box = f"{left:.2f},{top:.2f},{w:.2f},{h:.2f}"
-        if kind == "gt":
-            tail = f"{rec.scores[i]:g},{rec.classes[i] if rec.classes[i] >= 0 else 1},{rec.visibility[i]:.3g}"
-            lines.append(f"{rec.frame[i]},{rec.ids[i]},{box},{tail}")
-        else:
-            ident = -1 if kind == "det" else rec.ids[i]
-            lines.append(f"{rec.frame[i]},{ident},{box},{rec.scores[i]:.4f},-1,-1,-1")
-    return "\n".join(lines) + "\n"
+    n = len(order)
+    if kind == "gt":
+        classes = np.where(rec.classes >= 0, rec.classes, 1)
+        cols: list[Any] = [rec.frame[order], rec.ids[order], *xywh[order].T, rec.scores[order], classes[order],
+                           rec.visibility[order]]
+        row = "%d,%d,%.2f,%.2f,%.2f,%.2f,%g,%d,%.3g\n"
+    else:
+        ids = np.full(n, -1) if kind == "det" else rec.ids[order]
+        cols = [rec.frame[order], ids, *xywh[order].T, rec.scores[order]]
+        row = "%d,%d,%.2f,%.2f,%.2f,%.2f,%.4f,-1,-1,-1\n"
+    # one C-level formatting pass over all values (a Python loop per row is ten times slower)
+    flat = [v for r in zip(*(c.tolist() for c in cols), strict=True) for v in r]
+    return (row * n) % tuple(flat)
 
 
 def write_mot(path: str | Path, rec: MotRecords, kind: str = "tracks") -> None:

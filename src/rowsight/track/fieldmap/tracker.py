@@ -180,6 +180,7 @@ class FieldMapTracker:
         self._blind_frames = 0
         self._residual_m = 0.0
         self._median_cache: tuple[int, NDArray[np.float64]] | None = None
+        self._local: tuple[int, float, float, NDArray[np.int64], int] | None = None
         self.last_pose = PoseEstimate(self.T_field_robot, 0.0, 0, "init", False)
 
     # ------------------------------------------------------------------ geometry
@@ -272,8 +273,9 @@ class FieldMapTracker:
         full = ~clipped & valid_g
 
         m = self.map
-        if m.n > 64 and (~m.alive[: m.n]).sum() > m.n // 4:
+        if m.n > 64 and frame % 16 == 0 and (~m.alive[: m.n]).sum() > m.n // 4:
             m.compact()  # drop dead candidates (rows are renumbered; nothing refers to them across frames)
+            self._local = None
         rows = np.flatnonzero(m.alive[: m.n])
         # ---- relocalise when the pose is too uncertain for local matching
         lost = False
@@ -301,8 +303,9 @@ class FieldMapTracker:
         cand = np.zeros(0, dtype=np.int64)
         if len(rows):
             fp_r = math.hypot(W, H) * cam.metres_per_pixel()
-            near = rows[np.linalg.norm(m.xy_field_m[rows] - [T_pred.x_m, T_pred.y_m], axis=1) < fp_r + 0.3]
-            cand = near[np.isfinite(m.xy_field_m[near]).all(axis=1)]
+            local = self._local_rows(rows, T_pred, fp_r + 1.3)
+            near = local[np.linalg.norm(m.xy_field_m[local] - [T_pred.x_m, T_pred.y_m], axis=1) < fp_r + 0.3]
+            cand = near[np.isfinite(m.xy_field_m[near]).all(axis=1) & m.alive[near]]
 
         def project(T: Pose2D, r: NDArray[np.int64]) -> NDArray[np.float64]:
             return cam.field_to_pixel(m.xy_field_m[r], T)
@@ -341,7 +344,7 @@ class FieldMapTracker:
                 else:  # one or two plants: fit the translation, keep the predicted heading
                     T_corr = translate_fit(T_pred, src_pts, dst_pts, w)
                 moved = math.hypot(T_corr.x_m - T_before.x_m, T_corr.y_m - T_before.y_m)
-                if moved + abs(T_corr.yaw_rad - T_before.yaw_rad) * 0.6 < 0.2 * self.gate_m:
+                if moved + abs(T_corr.yaw_rad - T_before.yaw_rad) * 0.6 < 0.5 * self.gate_m:
                     break  # the association cannot change: skip the second pass
                 gate = min(base_gate + 2.0 * (0.005 if n_reg >= 3 else 0.02), self.max_gate_m)
         cand_px = project(T_corr, cand)
@@ -414,7 +417,7 @@ class FieldMapTracker:
         m.misses[mr] = 0
         m.filled[mr] = 0
         m.last_frame[mr] = frame
-        m.offset_px[rows[~is_matched[rows]]] *= 1.0 - self.offset_smoothing * 0.5
+        m.offset_px[cand[~is_matched[cand]]] *= 1.0 - self.offset_smoothing * 0.5  # (far plants: see below)
 
         # ---- misses, in-view counts, tentative deaths
         in_view = cand[vis >= 0.6] if trusted else np.zeros(0, np.int64)
@@ -424,8 +427,11 @@ class FieldMapTracker:
         dead = missed[(m.ids[missed] < 0) & (m.misses[missed] > self.max_tentative_misses)]
         m.alive[dead] = False
         # tentatives not seen for a long while (left the view before confirmation) are dropped too
-        stale = rows[(m.ids[rows] < 0) & (frame - m.last_frame[rows] > 2 * self.max_tentative_misses + 2)]
-        m.alive[stale] = False
+        if frame % 16 == 0:  # whole-map housekeeping now and then (the map can hold thousands of plants)
+            stale = rows[(m.ids[rows] < 0) & (frame - m.last_frame[rows] > 2 * self.max_tentative_misses + 2)]
+            m.alive[stale] = False
+            away = rows[frame - m.last_frame[rows] > 30]
+            m.offset_px[away] = 0.0  # a plant back after a long absence starts from the map's projection
 
         # ---- new candidates from unmatched detections
         new = np.flatnonzero((det_to_row < 0) & valid_g)
@@ -439,8 +445,7 @@ class FieldMapTracker:
                 xy_new[sel] = T_corr.apply(inferred_ground(cam, xyxy[part], edges[part],
                                                                  np.tile(med, (len(part), 1))))
                 size_new[sel] = med
-            live = np.flatnonzero(m.alive[: m.n])
-            known_xy = m.xy_field_m[live]
+            known_xy = m.xy_field_m[cand[m.alive[cand]]]  # plants near the view (a new plant lies there)
             for k_new, di in enumerate(new):
                 xy = xy_new[k_new]
                 if len(known_xy) and (np.abs(known_xy - xy).max(axis=1) < self.min_separation_m).any() and (
@@ -452,8 +457,8 @@ class FieldMapTracker:
         # ---- confirm candidates that have been seen enough
         withhold = lost and self._lost_frames <= self.lost_patience_frames
         if not withhold:
-            live = np.flatnonzero(m.alive[: m.n])
-            ready = live[(m.ids[live] < 0) & (m.hits[live] >= self.min_hits) & (m.last_frame[live] == frame)]
+            seen = np.unique(det_to_row[det_to_row >= 0])  # only plants matched or created this frame
+            ready = seen[(m.ids[seen] < 0) & (m.hits[seen] >= self.min_hits) & m.alive[seen]]
             for r in ready:
                 m.ids[r] = self._next_id
                 self._next_id += 1
@@ -509,6 +514,20 @@ class FieldMapTracker:
         )
 
     # ------------------------------------------------------------------ helpers
+    def _local_rows(self, rows: NDArray[np.int64], T: Pose2D, radius_m: float) -> NDArray[np.int64]:
+        """Rows near the robot, from a cache refreshed every 15 frames or after a 0.5 m move (the map may
+        hold thousands of plants; per-frame work stays with the few near the view). Rows added since the
+        refresh are always included."""
+        c = self._local
+        if c is None or self.frame - c[0] >= 15 or math.hypot(T.x_m - c[1], T.y_m - c[2]) > 0.5:
+            m = self.map
+            sel = rows[np.linalg.norm(m.xy_field_m[rows] - [T.x_m, T.y_m], axis=1) < radius_m + 0.5]
+            self._local = c = (self.frame, T.x_m, T.y_m, sel, self.map.n)
+        sel, n_then = c[3], c[4]
+        if self.map.n > n_then:
+            sel = np.concatenate([sel, np.arange(n_then, self.map.n)])
+        return sel
+
     def _median_size(self) -> NDArray[np.float64]:
         """Median box size of the plants with a known size (recomputed every 16 frames)."""
         if self._median_cache is None or self.frame - self._median_cache[0] >= 16:
@@ -566,6 +585,7 @@ class FieldMapTracker:
         self._next_id = int(state["next_id"])
         self.T_field_robot = Pose2D(*state["pose"])
         self.map = PlantMap.from_state(state["map"])
+        self._local = None
         self._lost_frames = int(state.get("lost_frames", 0))
         self._blind_frames = int(state.get("blind_frames", 0))
         self._residual_m = float(state.get("residual_m", 0.0))
