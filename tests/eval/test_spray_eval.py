@@ -268,7 +268,7 @@ def test_adjacent_nozzles_in_one_pass_are_one_application_even_when_turning() ->
 
 
 def test_a_pulse_cut_by_the_end_of_the_recording_is_not_a_miss() -> None:
-    poses, n = _line(t_end=2.0), ONE.nozzles[0]
+    poses = _line(t_end=2.0)
     plants = _plants((0.5, 0.0, 0.05))  # the footprint never gets there before the recording ends
     ev = evaluate_spray_arrays(poses, plants, _iv((0, 1.9, float(poses.t_s[-1]))), ONE)
     assert ev.sprays_missing == 0 and ev.sprays_cut_at_end == 1

@@ -54,9 +54,8 @@ def test_gap_without_detections_is_bridged_by_odometry():
     seen: dict[int, set[int]] = {}
     for f in sorted(dets):
         d = dets[f] if not 60 <= f < 100 else Detections.empty()
-        d_keep = d if len(d) or not 60 <= f < 100 else d
         odo = Odometry(Pose2D(offsets[f - 1] * mpp, 0.0, 0.0))  # plants move down = robot moves forward
-        t = tr.update(d_keep, odometry=odo)
+        t = tr.update(d, odometry=odo)
         if len(d) and "gt_id" in d.data:
             real = t.det_index >= 0
             for g, i in zip(d.data["gt_id"][t.det_index[real]], t.ids[real], strict=True):

@@ -70,6 +70,7 @@ tracker:
     border_margin_px: 8.0
     relocalize_sigma_m: 0.06
     relocalize_tol_m: 0.02
+    global_search_sigma_m: 0.3
     lost_patience_frames: 45
     vo_weight: 0.7
     max_accel_mps2: 3.0

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rowsight.core.boxes import box_areas, box_centers
+from rowsight.core.boxes import box_centers
 from rowsight.core.errors import InputError
 
 Index = int | slice | NDArray[np.bool_] | NDArray[np.integer] | list[int] | list[bool]
@@ -47,10 +47,12 @@ class Detections:
     def __post_init__(self) -> None:
         xyxy = np.array(self.xyxy, dtype=np.float64).reshape(-1, 4)
         n = len(xyxy)
-        if not np.all(np.isfinite(xyxy)):
-            raise InputError(None, "finite box coordinates", "NaN or inf")
-        if np.any(xyxy[:, 2] < xyxy[:, 0]) or np.any(xyxy[:, 3] < xyxy[:, 1]):
-            raise InputError(None, "boxes with x2 >= x1 and y2 >= y1", "an inverted box")
+        wh = xyxy[:, 2:4] - xyxy[:, 0:2]
+        if n and not (wh >= 0).all():  # also false for NaN; inf - inf is NaN
+            bad = "NaN or inf" if not np.isfinite(xyxy).all() else "an inverted box"
+            raise InputError(None, "finite boxes with x2 >= x1 and y2 >= y1", bad)
+        if n and not np.isfinite(wh).all():
+            raise InputError(None, "finite boxes with x2 >= x1 and y2 >= y1", "NaN or inf")
 
         def vec(name: str, value: ArrayLike | None, default: NDArray[Any], dtype: Any) -> NDArray[Any]:
             arr = default if value is None else np.array(value, dtype=dtype).reshape(-1)
@@ -69,7 +71,7 @@ class Detections:
             if masks is not None and n:
                 centroids = _mask_centroids(masks, xyxy)
             else:
-                centroids = box_centers(xyxy)
+                centroids = (xyxy[:, 0:2] + xyxy[:, 2:4]) * 0.5
         else:
             centroids = np.array(self.centroids, dtype=np.float64).reshape(-1, 2)
             if len(centroids) != n:
@@ -78,11 +80,11 @@ class Detections:
             if masks is not None:  # explicit row length: reshape(0, -1) fails on an empty stack
                 areas = masks.reshape(n, masks.shape[1] * masks.shape[2]).sum(axis=1).astype(np.float64)
             else:
-                areas = box_areas(xyxy)
+                areas = wh[:, 0] * wh[:, 1]
         else:
             areas = vec("areas", self.areas, np.zeros(n), np.float64)
         data: dict[str, NDArray[Any]] = {}
-        for key, value in dict(self.data).items():
+        for key, value in self.data.items():
             arr = np.array(value)
             if arr.ndim == 0 or len(arr) != n:
                 raise InputError(None, f"Detections.data[{key!r}] of length {n}", f"shape {arr.shape}")

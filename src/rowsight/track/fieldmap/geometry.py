@@ -60,8 +60,8 @@ def visible_fraction(boxes: NDArray[np.float64], W: int, H: int) -> NDArray[np.f
     """``(N,)`` fraction of each box's area inside the ``W × H`` image."""
     w = boxes[:, 2] - boxes[:, 0]
     h = boxes[:, 3] - boxes[:, 1]
-    vw = np.clip(np.minimum(boxes[:, 2], W) - np.maximum(boxes[:, 0], 0), 0, None)
-    vh = np.clip(np.minimum(boxes[:, 3], H) - np.maximum(boxes[:, 1], 0), 0, None)
+    vw = np.maximum(np.minimum(boxes[:, 2], W) - np.maximum(boxes[:, 0], 0), 0.0)
+    vh = np.maximum(np.minimum(boxes[:, 3], H) - np.maximum(boxes[:, 1], 0), 0.0)
     full = w * h
     return np.where(full > 0, vw * vh / np.maximum(full, 1e-9), 0.0)
 

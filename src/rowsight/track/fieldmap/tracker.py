@@ -377,9 +377,9 @@ class FieldMapTracker:
             # a robot cannot change its speed faster than max_accel_mps2: clamp what one frame may do
             dv = self.max_accel_mps2 * dt
             self._velocity = Pose2D(
-                v.x_m + float(np.clip(meas.x_m / dt - v.x_m, -dv, dv)),
-                v.y_m + float(np.clip(meas.y_m / dt - v.y_m, -dv, dv)),
-                v.yaw_rad + float(np.clip(meas.yaw_rad / dt - v.yaw_rad, -4 * dv, 4 * dv)),
+                v.x_m + min(max(meas.x_m / dt - v.x_m, -dv), dv),
+                v.y_m + min(max(meas.y_m / dt - v.y_m, -dv), dv),
+                v.yaw_rad + min(max(meas.yaw_rad / dt - v.yaw_rad, -4 * dv), 4 * dv),
             )
         self.T_field_robot = T_corr
         self.sigma_m = sigma
