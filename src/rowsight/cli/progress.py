@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
@@ -19,7 +20,13 @@ def progress_bar(description: str, total: int | None = None) -> Iterator[Callabl
     with Progress(*columns, console=err_console, transient=True, disable=not err_console.is_terminal) as bar:
         task = bar.add_task(description, total=total)
 
+        last = [0.0]
+
         def update(done: int, total_now: int | None) -> None:
+            now = time.monotonic()
+            if now - last[0] < 0.1 and (total_now is None or done < total_now):
+                return  # at most ten redraws a second: the frame loops call this thousands of times
+            last[0] = now
             bar.update(task, completed=done, total=total_now if total_now is not None else total)
 
         yield update
