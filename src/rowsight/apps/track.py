@@ -34,18 +34,47 @@ class TrackResult:
     used_images: bool
     detections_from: str
     skipped: dict[str, int] = field(default_factory=dict)
-    per_frame: dict[int, Tracks] = field(default_factory=dict)
+    records: MotRecords = field(default_factory=MotRecords.empty)
 
 
 def detections_by_frame(rec: MotRecords, num_frames: int | None = None) -> dict[int, Detections]:
     """MOTChallenge detection rows → ``Detections`` for every 1-based frame (empty where none)."""
+    return dict(iter_detections(rec, num_frames))
+
+
+def iter_detections(rec: MotRecords, num_frames: int | None = None) -> Iterator[tuple[int, Detections]]:
+    """``(frame, Detections)`` for every 1-based frame, built one at a time (long sequences hold no
+    per-frame objects: that keeps the garbage collector's work flat)."""
     n = max(num_frames or 0, rec.max_frame())
     groups = rec.by_frame()
-    out: dict[int, Detections] = {}
     for f in range(1, n + 1):
         rows = groups.get(f)
-        out[f] = Detections(rec.xyxy[rows], scores=rec.scores[rows]) if rows is not None else Detections.empty()
-    return out
+        yield f, (Detections(rec.xyxy[rows], scores=rec.scores[rows]) if rows is not None else Detections.empty())
+
+
+class _TrackRows:
+    """Accumulates tracker output as plain arrays (no per-frame objects kept alive)."""
+
+    def __init__(self) -> None:
+        self.frames: list[NDArray[np.int64]] = []
+        self.ids: list[NDArray[np.int64]] = []
+        self.boxes: list[NDArray[np.float64]] = []
+        self.scores: list[NDArray[np.float64]] = []
+        self.count = 0
+
+    def add(self, frame: int, t: Tracks) -> None:
+        self.count += 1
+        if len(t):
+            self.frames.append(np.full(len(t), frame, dtype=np.int64))
+            self.ids.append(t.ids)
+            self.boxes.append(t.xyxy)
+            self.scores.append(t.scores)
+
+    def records(self) -> MotRecords:
+        if not self.frames:
+            return MotRecords.empty()
+        return MotRecords(np.concatenate(self.frames), np.concatenate(self.ids), np.concatenate(self.boxes),
+                          np.concatenate(self.scores))
 
 
 def tracks_to_records(per_frame: dict[int, Tracks]) -> MotRecords:
@@ -126,18 +155,19 @@ def run_track(
     num_frames = None
     if src_path.is_dir() and (src_path / "seqinfo.ini").is_file():
         num_frames = read_seqinfo(src_path).seq_length
-    det_map = detections_by_frame(read_mot(det_file), num_frames) if det_file is not None else None
+    det_rec = read_mot(det_file) if det_file is not None else None
     trk = tracker if not isinstance(tracker, str) else create_tracker(tracker, camera=cam)
-    det = None if det_map is not None else (detector or create_detector("vegetation"))
+    det = None if det_rec is not None else (detector or create_detector("vegetation"))
 
-    per_frame: dict[int, Tracks] = {}
+    out_rows = _TrackRows()
     skipped: dict[str, int] = {}
     frame_rate = 30.0
 
     def odom_at(index0: int) -> Odometry | None:
         return odo.at_frame(index0) if odo is not None else None
 
-    if has_images and (use_images or det_map is None):
+    if has_images and (use_images or det_rec is None):
+        det_map = detections_by_frame(det_rec, num_frames) if det_rec is not None else None
         with open_source(src_path) as src:
             frame_rate = src.frame_rate_hz
             total = src.num_frames
@@ -145,27 +175,22 @@ def run_track(
                 f = frame.index + 1
                 d = det_map.get(f, Detections.empty()) if det_map is not None else det.detect(frame)  # type: ignore[union-attr]
                 image: NDArray[np.uint8] | None = frame.image if use_images else None
-                per_frame[f] = trk.update(d, image=image, odometry=odom_at(frame.index), t_s=frame.t_s)
-                progress(len(per_frame), total)
+                out_rows.add(f, trk.update(d, image=image, odometry=odom_at(frame.index), t_s=frame.t_s))
+                progress(out_rows.count, total)
             skipped = src.stats.as_dict()
     else:
-        assert det_map is not None
-        total = len(det_map)
-        for f in _frames(det_map):
+        assert det_rec is not None
+        total = max(num_frames or 0, det_rec.max_frame())
+        for f, d in iter_detections(det_rec, num_frames):
             t = odo.t_at_frame(f - 1) if odo is not None else None
-            per_frame[f] = trk.update(det_map[f], odometry=odom_at(f - 1),
-                                      t_s=t if t is not None else (f - 1) / frame_rate)
+            out_rows.add(f, trk.update(d, odometry=odom_at(f - 1), t_s=t if t is not None else (f - 1) / frame_rate))
             progress(f, total)
-    rec = tracks_to_records(per_frame)
+    rec = out_rows.records()
     out_path = Path(out) if out is not None else None
     if out_path is not None:
         write_mot(out_path, rec, kind="tracks")
     return TrackResult(
-        frames=len(per_frame), rows=len(rec), ids=len(np.unique(rec.ids)), out_path=out_path,
+        frames=out_rows.count, rows=len(rec), ids=len(np.unique(rec.ids)), out_path=out_path,
         used_images=has_images and use_images, detections_from=str(det_file) if det_file else "detector",
-        skipped=skipped, per_frame=per_frame,
+        skipped=skipped, records=rec,
     )
-
-
-def _frames(det_map: dict[int, Detections]) -> Iterator[int]:
-    yield from sorted(det_map)
