@@ -20,10 +20,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import emit
-from rowsight.apps.track import tracks_to_records
 from rowsight.detect.base import create_detector
 from rowsight.eval.detection import evaluate_detections
 from rowsight.eval.mot import evaluate_mot
+from rowsight.io.mot import tracks_to_mot
 from rowsight.sim.topdown import SCENARIOS, TopDownSimulator, gt_records
 from rowsight.track.base import create_tracker
 
@@ -49,7 +49,7 @@ def run_one(scenario: str, seed: int, trackers: tuple[str, ...], with_odometry: 
             per[f] = tr.update(dets[f], image=fr.image if name == "fieldmap" else None,
                                odometry=fr.odometry if with_odometry else None, t_s=fr.t_s)
             lat.append(time.perf_counter() - t0)
-        m = evaluate_mot(gt, tracks_to_records(per), num_frames=len(run))
+        m = evaluate_mot(gt, tracks_to_mot(per), num_frames=len(run))
         out["trackers"][name] = {**{k: v for k, v in m.as_dict().items() if k != "spray"}, "spray": m.spray.as_dict(),
                                  "median_ms": 1e3 * float(np.median(lat))}
     return out

@@ -28,8 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import emit
 from peers import PEERS, _pin_one_core, run_peer, run_rowsight
-from rowsight.apps.detect import detections_to_records
-from rowsight.io.mot import SeqInfo, read_mot, write_mot, write_seqinfo
+from rowsight.io.mot import SeqInfo, detections_to_mot, read_mot, write_mot, write_seqinfo
 from rowsight.sim.replay import ReplayNoise, replay_detections
 from rowsight.sim.topdown import TopDownSimulator, gt_records
 from rowsight.track.base import create_tracker
@@ -94,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         seq = Path(tmp) / "long"
         (seq / "det").mkdir(parents=True)
-        write_mot(seq / "det" / "det.txt", detections_to_records(ldets), kind="det")
+        write_mot(seq / "det" / "det.txt", detections_to_mot(ldets), kind="det")
         write_seqinfo(seq, SeqInfo("long", len(long_run), 810, 1080))
         cmd = [sys.executable, "-m", "rowsight", "track", str(seq), "--out", str(Path(tmp) / "t.txt")]
         t0 = time.perf_counter()

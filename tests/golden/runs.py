@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from rowsight.apps.track import tracks_to_records
 from rowsight.detect.base import create_detector
 from rowsight.eval.detection import evaluate_detections
 from rowsight.eval.mot import evaluate_mot
+from rowsight.io.mot import tracks_to_mot
 from rowsight.sim.topdown import TopDownSimulator, gt_records
 from rowsight.track.base import create_tracker
 
@@ -37,7 +37,7 @@ def compute() -> dict[str, Any]:
             per = {fr.index + 1: tr.update(per_det["crops"][fr.index + 1],
                                            image=fr.image if name == "fieldmap" else None, t_s=fr.t_s)
                    for fr in frames}
-            m = evaluate_mot(gt, tracks_to_records(per), num_frames=len(frames))
+            m = evaluate_mot(gt, tracks_to_mot(per), num_frames=len(frames))
             entry["tracking"][name] = {"hota": round(m.hota, 2), "idf1": round(m.idf1, 2), "idsw": m.idsw,
                                        "duplicates": m.spray.duplicates, "missed": m.spray.missed}
         out[f"{scenario}/seed{seed}"] = entry

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from rowsight.core.boxes import box_centers
-from rowsight.io.mot import MotRecords, read_mot, write_mot
-from rowsight.sim.replay import ReplayNoise, detections_to_mot, replay_detections, run_tracker, tracks_to_mot
+from rowsight.io.mot import MotRecords, detections_to_mot, read_mot, tracks_to_mot, write_mot
+from rowsight.sim.replay import ReplayNoise, replay_detections, run_tracker
 from rowsight.track.sort import SortTracker
 from tests.conftest import shared_data
 

@@ -16,14 +16,12 @@ from typing import Any
 import numpy as np
 
 from rowsight.apps.common import Progress, no_progress, write_json
-from rowsight.apps.detect import detections_to_records
-from rowsight.apps.track import tracks_to_records
 from rowsight.core.detections import Detections
 from rowsight.core.tracks import Tracks
 from rowsight.detect.base import create_detector
 from rowsight.eval.detection import evaluate_detections
 from rowsight.eval.mot import MotMetrics, evaluate_mot
-from rowsight.io.mot import read_mot, write_mot
+from rowsight.io.mot import detections_to_mot, read_mot, tracks_to_mot, write_mot
 from rowsight.io.sources import open_source
 from rowsight.sim.topdown import TopDownSimulator, write_sequence
 from rowsight.track.base import create_tracker
@@ -120,11 +118,11 @@ def run_demo(out_dir: str | Path = "rowsight-demo", frames: int | None = None, s
 
     gt = read_mot(seq_dir / "gt" / "gt.txt")
     det_metrics = evaluate_detections(gt, per_det)
-    write_mot(out / "det.txt", detections_to_records(per_det), kind="det")
+    write_mot(out / "det.txt", detections_to_mot(per_det), kind="det")
     (out / "tracks").mkdir(exist_ok=True)
     tracking: dict[str, MotMetrics] = {}
     for name in TRACKERS_SHOWN:
-        rec = tracks_to_records(per_trk[name])
+        rec = tracks_to_mot(per_trk[name])
         write_mot(out / "tracks" / f"{name}.txt", rec, kind="tracks")
         tracking[name] = evaluate_mot(gt, rec, num_frames=n)
 

@@ -12,7 +12,7 @@ from rowsight.apps.common import Progress, no_progress
 from rowsight.core.detections import Detections
 from rowsight.core.frame import Frame
 from rowsight.detect.base import Detector, create_detector
-from rowsight.io.mot import MotRecords, write_mot
+from rowsight.io.mot import detections_to_mot, write_mot
 from rowsight.io.sources import open_source
 
 
@@ -35,20 +35,6 @@ def mask_stem(frame: Frame) -> str:
     if name and not name.startswith("video:"):
         return Path(name).stem
     return f"{frame.index + 1:06d}"
-
-
-def detections_to_records(per_frame: dict[int, Detections]) -> MotRecords:
-    """Detections keyed by 1-based frame → MOTChallenge detection rows (id −1)."""
-    frames, boxes, scores = [], [], []
-    for f in sorted(per_frame):
-        d = per_frame[f]
-        frames.append(np.full(len(d), f))
-        boxes.append(d.xyxy)
-        scores.append(d.scores)
-    if not frames:
-        return MotRecords.empty()
-    fr = np.concatenate(frames)
-    return MotRecords(fr, np.full(len(fr), -1), np.concatenate(boxes), np.concatenate(scores))
 
 
 def run_detect(
@@ -93,7 +79,7 @@ def run_detect(
     if sink is not None:
         sink.close()
     det_path = out / "det.txt"
-    write_mot(det_path, detections_to_records(per_frame), kind="det")
+    write_mot(det_path, detections_to_mot(per_frame), kind="det")
     return DetectResult(
         frames=len(per_frame),
         detections=sum(len(d) for d in per_frame.values()),

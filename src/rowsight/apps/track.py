@@ -77,20 +77,6 @@ class _TrackRows:
                           np.concatenate(self.scores))
 
 
-def tracks_to_records(per_frame: dict[int, Tracks]) -> MotRecords:
-    """Tracks keyed by 1-based frame → MOTChallenge tracker rows."""
-    frames = [np.full(len(t), f) for f, t in sorted(per_frame.items()) if len(t)]
-    if not frames:
-        return MotRecords.empty()
-    items = [t for _, t in sorted(per_frame.items()) if len(t)]
-    return MotRecords(
-        np.concatenate(frames),
-        np.concatenate([t.ids for t in items]),
-        np.concatenate([t.xyxy for t in items]),
-        np.concatenate([t.scores for t in items]),
-    )
-
-
 def _find_camera(source: Path, camera: str | Path | None) -> Camera | None:
     if camera is not None:
         return load_camera(camera)

@@ -10,6 +10,7 @@ import configparser
 import logging
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.boxes import xywh_to_xyxy, xyxy_to_xywh
+from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
+from rowsight.core.tracks import Tracks
 
 log = logging.getLogger(__name__)
 
@@ -363,3 +366,39 @@ def write_mot(path: str | Path, rec: MotRecords, kind: str = "tracks") -> None:
     tmp = p.with_name(p.name + ".tmp")
     tmp.write_text(text)
     tmp.replace(p)
+
+
+def detections_to_mot(detections: Mapping[int, Detections]) -> MotRecords:
+    """Per-frame detections as MOTChallenge ``det.txt`` rows (id -1; frames as given, 1-based).
+
+    Write them with :func:`write_mot` (``kind="det"``).
+    """
+    frames = sorted(detections)
+    parts = [detections[f] for f in frames]
+    counts = [len(d) for d in parts]
+    if sum(counts) == 0:
+        return MotRecords.empty()
+    frame = np.repeat(np.asarray(frames, dtype=np.int64), counts)
+    return MotRecords(
+        frame=frame,
+        ids=np.full(len(frame), -1, dtype=np.int64),
+        xyxy=np.concatenate([d.xyxy for d in parts]),
+        scores=np.concatenate([d.scores for d in parts]),
+        classes=np.concatenate([d.class_ids for d in parts]),
+        visibility=np.full(len(frame), -1.0),
+    )
+
+
+def tracks_to_mot(tracks: Mapping[int, Tracks]) -> MotRecords:
+    """Per-frame :class:`~rowsight.core.tracks.Tracks` as MOTChallenge tracker rows."""
+    frames = sorted(tracks)
+    parts = [tracks[f] for f in frames]
+    counts = [len(t) for t in parts]
+    if sum(counts) == 0:
+        return MotRecords.empty()
+    return MotRecords(
+        frame=np.repeat(np.asarray(frames, dtype=np.int64), counts),
+        ids=np.concatenate([t.ids for t in parts]),
+        xyxy=np.concatenate([t.xyxy for t in parts]),
+        scores=np.concatenate([t.scores for t in parts]),
+    )

@@ -22,7 +22,7 @@ import numpy as np
 from rowsight.core.boxes import clip_boxes
 from rowsight.core.detections import Detections
 from rowsight.core.tracks import Tracks
-from rowsight.io.mot import MotRecords
+from rowsight.io.mot import MotRecords, tracks_to_mot
 
 _SCORE_RANGE = (0.5, 1.0)
 
@@ -120,42 +120,6 @@ def replay_detections(
             data={"gt_id": ids[visible]},
         )
     return out
-
-
-def detections_to_mot(detections: Mapping[int, Detections]) -> MotRecords:
-    """Per-frame detections as MOTChallenge ``det.txt`` rows (id -1; frames as given, 1-based).
-
-    Write them with ``rowsight.io.mot.write_mot(path, records, kind="det")``.
-    """
-    frames = sorted(detections)
-    parts = [detections[f] for f in frames]
-    counts = [len(d) for d in parts]
-    if sum(counts) == 0:
-        return MotRecords.empty()
-    frame = np.repeat(np.asarray(frames, dtype=np.int64), counts)
-    return MotRecords(
-        frame=frame,
-        ids=np.full(len(frame), -1, dtype=np.int64),
-        xyxy=np.concatenate([d.xyxy for d in parts]),
-        scores=np.concatenate([d.scores for d in parts]),
-        classes=np.concatenate([d.class_ids for d in parts]),
-        visibility=np.full(len(frame), -1.0),
-    )
-
-
-def tracks_to_mot(tracks: Mapping[int, Tracks]) -> MotRecords:
-    """Per-frame :class:`~rowsight.core.tracks.Tracks` as MOTChallenge tracker rows."""
-    frames = sorted(tracks)
-    parts = [tracks[f] for f in frames]
-    counts = [len(t) for t in parts]
-    if sum(counts) == 0:
-        return MotRecords.empty()
-    return MotRecords(
-        frame=np.repeat(np.asarray(frames, dtype=np.int64), counts),
-        ids=np.concatenate([t.ids for t in parts]),
-        xyxy=np.concatenate([t.xyxy for t in parts]),
-        scores=np.concatenate([t.scores for t in parts]),
-    )
 
 
 class _Updatable(Protocol):
