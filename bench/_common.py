@@ -16,3 +16,14 @@ def emit(text: str, markdown: Path | None = None, json_path: Path | None = None,
     if json_path:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(data, indent=1))
+
+
+def parse_sets(items: list[str]) -> dict[str, object]:
+    """``KEY=VALUE`` command-line overrides (values parsed as YAML: numbers, lists, null, …)."""
+    import yaml
+
+    out: dict[str, object] = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key] = yaml.safe_load(value)
+    return out

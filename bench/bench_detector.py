@@ -21,10 +21,13 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
 import rowsight.detect.vegetation  # noqa: F401  (registers the built-in detector)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import parse_sets
 from rowsight.core.config import from_mapping
 from rowsight.core.frame import Frame
 from rowsight.detect.base import DETECTORS, create_detector
@@ -127,14 +130,6 @@ def synthetic_field(
     return out, veg.astype(bool), np.asarray(boxes, dtype=np.float64).reshape(-1, 4), kinds
 
 
-def _parse_sets(items: list[str]) -> dict[str, object]:
-    out: dict[str, object] = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        out[key] = yaml.safe_load(value)
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--images", type=Path, help="time on these images (cycled) instead of a synthetic one")
@@ -157,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         images = [synthetic_field(seed)[0] for seed in range(4)]
     frames = [Frame(img, i, float(i)) for i, img in enumerate(images)]
 
-    kwargs = _parse_sets(args.set)
+    kwargs = parse_sets(args.set)
     if args.masks:
         kwargs["return_masks"] = True
     cfg_cls = DETECTORS.config_class(args.detector)

@@ -33,8 +33,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import parse_sets
 from rowsight.core.config import from_mapping
 from rowsight.core.errors import RowsightError
 from rowsight.core.frame import Frame
@@ -75,14 +77,6 @@ class Run:
         }
 
 
-def _parse_sets(items: list[str]) -> dict[str, object]:
-    out: dict[str, object] = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        out[key] = yaml.safe_load(value)
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("data_dir", type=Path)
@@ -96,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.threads:
         cv2.setNumThreads(args.threads)
     try:
-        options = _parse_sets(args.set)
+        options = parse_sets(args.set)
         config = from_mapping(VegetationDetectorConfig, options, where="--set")
         samples = list(read_cwfid(args.data_dir))
     except RowsightError as exc:
