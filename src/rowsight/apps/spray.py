@@ -32,7 +32,7 @@ from rowsight.act.drivers import SafeValveBank, create_driver
 from rowsight.act.ledger import FrameCommit, PlantRecord, Treatment, ValveEvent, open_ledger
 from rowsight.act.spray import Boom, PlanStep, SprayPlanner, ValveCommand, default_boom, load_boom, save_boom
 from rowsight.apps.common import Progress, no_progress, write_json
-from rowsight.apps.track import _find_camera, _has_images, detections_by_frame
+from rowsight.apps.track import find_camera, source_has_images, detections_by_frame
 from rowsight.core.camera import Camera
 from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
@@ -89,7 +89,7 @@ class _FrameFeed:
     def __init__(self, source: Path, detections: Path | None, odometry: OdometryTrack | None,
                  use_images: bool, camera: Camera | None) -> None:
         self.source = source
-        self.has_images = _has_images(source)
+        self.has_images = source_has_images(source)
         det_file = detections
         if det_file is None and (source / "det" / "det.txt").is_file():
             det_file = source / "det" / "det.txt"
@@ -175,7 +175,7 @@ def run_spray(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     boom = nozzles if isinstance(nozzles, Boom) else (default_boom() if nozzles is None else load_boom(nozzles))
-    cam = camera if isinstance(camera, Camera) else _find_camera(src, camera)
+    cam = camera if isinstance(camera, Camera) else find_camera(src, camera)
     odo = read_odometry_csv(odometry) if odometry is not None else None
     feed = _FrameFeed(src, Path(detections) if detections is not None else None, odo, use_images, cam)
     trk = create_tracker(tracker, camera=cam)

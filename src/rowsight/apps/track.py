@@ -77,7 +77,8 @@ class _TrackRows:
                           np.concatenate(self.scores))
 
 
-def _find_camera(source: Path, camera: str | Path | None) -> Camera | None:
+def find_camera(source: Path, camera: str | Path | None) -> Camera | None:
+    """The camera from *camera* (a calibration YAML), else from the sequence's own calibration file."""
     if camera is not None:
         return load_camera(camera)
     for name in ("calib.yaml", "camera.yaml", "camera_info.yaml"):
@@ -90,7 +91,8 @@ def _find_camera(source: Path, camera: str | Path | None) -> Camera | None:
     return None
 
 
-def _has_images(source: Path) -> bool:
+def source_has_images(source: Path) -> bool:
+    """Whether *source* (video, image folder, MOTChallenge folder) has images, rather than detections only."""
     if not source.exists():
         raise InputError(source, "a video file, an image folder or a MOTChallenge sequence folder", "no such path")
     if source.is_file():
@@ -130,8 +132,8 @@ def run_track(
         detector: Detector used when there is no detection file (default: ``vegetation``).
     """
     src_path = Path(source)
-    has_images = _has_images(src_path)
-    cam = camera if isinstance(camera, Camera) else _find_camera(src_path, camera)
+    has_images = source_has_images(src_path)
+    cam = camera if isinstance(camera, Camera) else find_camera(src_path, camera)
     odo = odometry if isinstance(odometry, OdometryTrack) or odometry is None else read_odometry_csv(odometry)
     det_file = Path(detections) if detections is not None else None
     if det_file is None and (src_path / "det" / "det.txt").is_file():
