@@ -32,7 +32,7 @@ from rowsight.act.drivers import SafeValveBank, create_driver
 from rowsight.act.ledger import FrameCommit, PlantRecord, Treatment, ValveEvent, open_ledger
 from rowsight.act.spray import Boom, PlanStep, SprayPlanner, ValveCommand, default_boom, load_boom, save_boom
 from rowsight.apps.common import Progress, no_progress, write_json
-from rowsight.apps.track import find_camera, source_has_images, detections_by_frame
+from rowsight.apps.track import detections_by_frame, find_camera, source_has_images
 from rowsight.core.camera import Camera
 from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
