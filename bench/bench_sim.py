@@ -4,6 +4,7 @@ Usage::
 
     python bench/bench_sim.py                       # straight, natural length (≈ 300 frames), 1 thread
     python bench/bench_sim.py --scenario leave-reenter --frames 600 --crop cabbage
+    python bench/bench_sim.py --look-seed 7 --frames 100          # a random look (here 1920×1080)
 
 "render (cold)" includes the lazy rendering of the field mosaic tiles the run needs; "render (warm)" is
 a second pass over the same run with the tiles cached (the per-frame warp and image effects alone).
@@ -13,13 +14,15 @@ a second pass over the same run with the tiles cached (the per-frame warp and im
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
 
 import cv2
 
-from rowsight.sim.topdown import SCENARIOS, TopDownSimulator, write_sequence
+from rowsight.sim.topdown import SCENARIOS, TopDownSimulator, describe_look, random_look, write_sequence
+from rowsight.sim.topdown.plants import CROP_SPECIES
 
 
 def main() -> None:
@@ -27,13 +30,17 @@ def main() -> None:
     ap.add_argument("--scenario", default="straight", choices=SCENARIOS.names())
     ap.add_argument("--frames", type=int, default=None, help="default: the scenario's natural length")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--crop", default="lettuce", choices=["lettuce", "cabbage"])
+    ap.add_argument("--crop", default=None, choices=list(CROP_SPECIES), help="default: lettuce, or the look's")
+    ap.add_argument("--look-seed", type=int, default=None, help="render a random look drawn from this seed")
     ap.add_argument("--threads", type=int, default=1, help="OpenCV threads (the target is 1 core)")
     ap.add_argument("--jpeg-quality", type=int, default=90)
     ap.add_argument("--out", type=Path, default=None, help="keep the written sequence here")
     args = ap.parse_args()
     cv2.setNumThreads(args.threads)
-    sim = TopDownSimulator(crop=args.crop)
+    cfg = TopDownSimulator().config if args.look_seed is None else random_look(args.look_seed)
+    if args.crop is not None:
+        cfg = dataclasses.replace(cfg, crop=args.crop)
+    sim = TopDownSimulator.from_config(cfg)
 
     t0 = time.perf_counter()
     run = sim.run(args.scenario, seed=args.seed, frames=args.frames)
@@ -61,9 +68,11 @@ def main() -> None:
 
     k = run.camera.intrinsics
     print(
-        f"scenario {args.scenario}, {n} frames of {k.width_px}x{k.height_px}, crop {args.crop}, "
+        f"scenario {args.scenario}, {n} frames of {k.width_px}x{k.height_px}, crop {cfg.crop}, "
         f"{len(run.plants)} plants, OpenCV threads {cv2.getNumThreads()}"
     )
+    if args.look_seed is not None:
+        print(f"look {args.look_seed}: {describe_look(cfg)}")
     print(f"setup           {setup:6.2f} s")
     print(f"render (cold)   {n / cold:6.1f} frames/s   ({run.mosaic.tiles_rendered} mosaic tiles)")
     print(f"render (warm)   {n / warm:6.1f} frames/s")

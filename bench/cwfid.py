@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("data_dir", type=Path)
     ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--markdown", type=Path, help="write the results table here (Markdown)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="detector option")
     ap.add_argument("--iou-threshold", type=float, default=0.5, help="plant match box IoU (default 0.5)")
     ap.add_argument("--ablations", action="store_true", help="also run single-change variants")
@@ -149,7 +150,29 @@ def main(argv: list[str] | None = None) -> int:
         out["split_check"] = split_check(samples, vars(config))
     if args.json:
         args.json.write_text(json.dumps(out, indent=2, default=str))
+    if args.markdown:
+        args.markdown.write_text(markdown(rows, out.get("split_check"), len(samples), args.iou_threshold))
     return 0
+
+
+def markdown(rows: list[dict[str, object]], split: object, n_images: int, iou_threshold: float) -> str:
+    """The results as a Markdown table (and the split check, when it ran)."""
+    lines = [f"{n_images} images; plants matched at box IoU ≥ {iou_threshold:g}.", "",
+             "| method | mean vegetation IoU | split A | split B | min | plant P | plant R | plant F1 | s/image |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        p = r["plants"]
+        assert isinstance(p, dict)
+        lines.append(f"| {r['name']} | {r['mean_iou']:.4f} | {r['mean_iou_split_a']:.4f} | "
+                     f"{r['mean_iou_split_b']:.4f} | {r['min_iou']:.3f} | {p['precision']:.3f} | "
+                     f"{p['recall']:.3f} | {p['f1']:.3f} | {r['seconds_per_image']:.3f} |")
+    if isinstance(split, dict):
+        best, default = split["best"], split["default"]
+        lines += ["", f"Split check over {len(list(itertools.product(*SPLIT_GRID.values())))} settings "
+                      f"(threshold method × blur × speck area): the best on split A, {split['best_on_a']}, "
+                      f"scores {best['a']:.4f} on A and {best['b']:.4f} on B; the default scores "
+                      f"{default['a']:.4f} / {default['b']:.4f}."]
+    return "\n".join(lines) + "\n"
 
 
 def _plants_of_mask(det: VegetationDetector, mask: np.ndarray) -> np.ndarray:

@@ -6,6 +6,7 @@ import builtins
 import importlib.util
 from typing import Any
 
+import numpy as np
 import pytest
 
 from rowsight.act.drivers import (
@@ -21,7 +22,7 @@ from rowsight.act.drivers import (
 )
 from rowsight.act.spray import ValveCommand
 from rowsight.core.config import config_defaults, constructor_defaults
-from rowsight.core.errors import RowsightError, UnknownNameError
+from rowsight.core.errors import InputError, RowsightError, UnknownNameError
 
 HAVE_GPIOZERO = importlib.util.find_spec("gpiozero") is not None
 HAVE_PYSERIAL = importlib.util.find_spec("serial") is not None
@@ -110,6 +111,67 @@ def test_simulated_random_faults_are_seeded() -> None:
     a = outcomes(5)
     assert a == outcomes(5) and a != outcomes(6)
     assert 0.55 < sum(a) / len(a) < 0.85
+
+
+# ------------------------------------------------------------------------------------------ valve timing
+SWITCH_CASES = {
+    # name: (driver kwargs, commands (method, nozzle, open, t_s), expected switches (nozzle, open, t_s))
+    "instant by default": ({}, [("set", 0, True, 1.0), ("set", 0, False, 1.5)], [(0, True, 1.0), (0, False, 1.5)]),
+    "open and close latencies": ({"open_latency_s": 0.03, "close_latency_s": 0.02},
+                                 [("set", 0, True, 1.0), ("set", 1, True, 1.1), ("set", 0, False, 1.5)],
+                                 [(0, True, 1.03), (1, True, 1.13), (0, False, 1.52)]),
+    "a valve already in that state does not switch": ({"open_latency_s": 0.03},
+                                                      [("set", 0, True, 1.0), ("set", 0, True, 1.2),
+                                                       ("set", 1, False, 1.3)], [(0, True, 1.03)]),
+    "close_all switches only the open valves": ({"close_latency_s": 0.05},
+                                                [("set", 1, True, 1.0), ("close_all", -1, False, 2.0)],
+                                                [(1, True, 1.0), (1, False, 2.05)]),
+    "a failed command switches nothing, a timed-out one does": ({"fail_at": (0,), "timeout_at": (1,)},
+                                                                [("set", 0, True, 1.0), ("set", 1, True, 1.1)],
+                                                                [(1, True, 1.1)]),
+    "no valve closes before it opened": ({"open_latency_s": 0.2, "close_latency_s": 0.0},
+                                         [("set", 0, True, 1.0), ("set", 0, False, 1.1)],
+                                         [(0, True, 1.2), (0, False, 1.2)]),
+}
+
+
+@pytest.mark.parametrize("name", list(SWITCH_CASES))
+def test_simulated_valves_switch_after_their_latency(name: str) -> None:
+    kwargs, commands, expected = SWITCH_CASES[name]
+    d = SimulatedDriver(nozzles=(0, 1), **kwargs)
+    for method, nozzle, open_, t in commands:
+        d.close_all(t) if method == "close_all" else d.set(nozzle, open_, t)
+    assert [(s.nozzle, s.open, s.t_s) for s in d.switches] == [
+        (n, o, pytest.approx(t)) for n, o, t in expected]
+    assert all(s.t_s >= s.command_t_s for s in d.switches)
+
+
+def test_jitter_is_seeded_spread_and_leaves_the_faults_alone() -> None:
+    def run(seed: int, jitter_s: float) -> tuple[list[float], list[bool]]:
+        d = SimulatedDriver(nozzles=(0,), open_latency_s=0.05, close_latency_s=0.05, jitter_s=jitter_s,
+                            fault_probability=0.1, seed=seed)
+        oks = [d.set(0, i % 2 == 0, 0.2 * i).ok for i in range(400)]
+        return [s.t_s - s.command_t_s for s in d.switches], oks
+
+    delays, oks = run(3, 0.01)
+    assert (delays, oks) == run(3, 0.01) and delays != run(4, 0.01)[0]
+    assert oks == run(3, 0.0)[1]  # the jitter draws come from their own stream
+    assert np.mean(delays) == pytest.approx(0.05, abs=0.003) and np.std(delays) == pytest.approx(0.01, rel=0.2)
+    assert min(delays) >= 0.0
+
+
+def test_close_switches_the_open_valves_at_the_last_command_time() -> None:
+    d = SimulatedDriver(nozzles=(0, 1), close_latency_s=0.02)
+    d.set(1, True, 3.0)
+    d.close()
+    assert [(s.command, s.nozzle, s.open, s.t_s) for s in d.switches][-1] == (-1, 1, False, pytest.approx(3.02))
+
+
+@pytest.mark.parametrize("kwargs", [{"open_latency_s": -0.01}, {"close_latency_s": float("nan")},
+                                    {"jitter_s": -1.0}])
+def test_bad_latencies_are_input_errors(kwargs: dict[str, float]) -> None:
+    with pytest.raises(InputError, match=next(iter(kwargs))):
+        SimulatedDriver(**kwargs)
 
 
 # ------------------------------------------------------------------------------------------ safety

@@ -34,6 +34,36 @@ def test_simulate_writes_a_motchallenge_sequence(seq):
     assert len(list((seq / "img1").glob("*.jpg"))) == 60
 
 
+def test_simulate_a_random_look_with_motchallenge_ground_truth(tmp_path):
+    import yaml
+
+    from rowsight.io.mot import read_mot, read_seqinfo
+    from rowsight.sim.topdown import random_look
+
+    out = rowsight("simulate", "topdown", "--look", "random", "--look-seed", "6", "--seed", "1", "--frames", "3",
+                   "--min-visibility", "0.3", "--out", tmp_path / "look6")
+    assert "look 6:" in out.stdout
+    cfg, info = random_look(6), read_seqinfo(tmp_path / "look6")
+    assert (info.width_px, info.height_px, info.seq_length) == (cfg.width_px, cfg.height_px, 3)
+    gt = read_mot(tmp_path / "look6" / "gt" / "gt.txt")
+    assert len(gt) > 0 and gt.visibility.min() >= 0.3
+    meta = yaml.safe_load((tmp_path / "look6" / "sim.yaml").read_text())
+    assert (meta["look_seed"], meta["min_visibility"], meta["config"]["crop"]) == (6, 0.3, cfg.crop)
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (("--look", "fancy"), "default or random"),
+        (("--min-visibility", "1.5"), "min-visibility"),
+        (("--crop", "tomato"), "crop"),
+    ],
+)
+def test_simulate_rejects_bad_look_options_in_one_line(tmp_path, args, fragment):
+    out = rowsight("simulate", "topdown", *args, "--frames", "2", "--out", tmp_path / "o", check=False)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1 and fragment in out.stderr, out.stderr
+
+
 def test_detect_writes_det_masks_and_overlay(seq, tmp_path):
     rowsight("detect", seq, "--out", tmp_path, "--masks", "--overlay")
     rows = (tmp_path / "det.txt").read_text().splitlines()
@@ -53,6 +83,26 @@ def test_track_then_eval(seq, tmp_path):
     assert "HOTA" in out.stdout
     m = json.loads((tmp_path / "m.json").read_text())
     assert m["seq"]["hota"] > 50 and m["seq"]["spray"]["sprayed_multiple"] == 0
+
+
+def test_track_writes_visibility_and_takes_a_config(seq, tmp_path):
+    rowsight("track", seq, "--out", tmp_path / "default.txt")
+    vis = [float(r.split(",")[8]) for r in (tmp_path / "default.txt").read_text().splitlines()]
+    assert vis and min(vis) >= 0.25 and max(vis) <= 1.0  # 9th column: the visible fraction
+    (tmp_path / "c.yaml").write_text("tracker:\n  fieldmap:\n    report:\n      min_visibility: 0.9\n")
+    rowsight("track", seq, "--out", tmp_path / "strict.txt", "--config", tmp_path / "c.yaml")
+    strict = [float(r.split(",")[8]) for r in (tmp_path / "strict.txt").read_text().splitlines()]
+    assert strict and min(strict) >= 0.9 and len(strict) < len(vis)
+    (tmp_path / "bad.yaml").write_text("tracker:\n  fieldmap:\n    report:\n      min_visibilty: 0.9\n")
+    out = rowsight("track", seq, "--out", tmp_path / "x.txt", "--config", tmp_path / "bad.yaml", check=False)
+    assert out.returncode == 2 and "min_visibilty" in out.stderr and "known:" in out.stderr
+
+
+def test_track_detector_option(seq, tmp_path):
+    rowsight("track", seq, "--out", tmp_path / "veg.txt", "--detector", "vegetation")
+    assert (tmp_path / "veg.txt").read_text().strip()
+    out = rowsight("track", seq, "--out", tmp_path / "x.txt", "--detector", "bogus", check=False)
+    assert out.returncode == 2 and "known: crops, vegetation" in out.stderr
 
 
 def test_track_on_detections_alone(seq, tmp_path):
@@ -77,6 +127,37 @@ def test_spray_export_and_check(seq, tmp_path):
     assert "ok:" in rowsight("ledger", "check", "--ledger", url).stdout
     ev = rowsight("eval", "spray", "--gt", seq, "--events", tmp_path / "spray" / "valve_events.csv")
     assert "double-sprayed plants: 0" in ev.stdout
+    assert "valve times: actual" in ev.stdout  # the simulated valves wrote when they really switched
+    planned = rowsight("eval", "spray", "--gt", seq, "--events", tmp_path / "spray" / "valve_events.csv",
+                       "--valve-times", "intended")
+    assert "valve times: intended" in planned.stdout
+
+
+def test_eval_mot_shows_merged_ids(tmp_path):
+    seq = tmp_path / "seq"
+    (seq / "gt").mkdir(parents=True)
+    (seq / "seqinfo.ini").write_text("[Sequence]\nname=seq\nseqLength=12\nimWidth=640\nimHeight=480\n")
+    # three plants passing through the view one after another, the tracker calling each of them 9
+    rows = [(f, pid, 100 * pid) for pid in (1, 2, 3) for f in range(4 * pid - 3, 4 * pid + 1)]
+    (seq / "gt" / "gt.txt").write_text("".join(f"{f},{pid},{x},100,40,40,1,1,1\n" for f, pid, x in rows))
+    one_id = [f"{f},9,{x},100,40,40,1,-1,-1,-1" for f, _, x in rows]
+    (tmp_path / "t.txt").write_text("\n".join(one_id) + "\n")
+    out = rowsight("eval", "mot", "--gt", seq, "--tracks", tmp_path / "t.txt")
+    header, row = out.stdout.splitlines()[:2]
+    cells = dict(zip(header.split(), row.split(), strict=True))
+    assert (cells["once"], cells["missed"], cells["merged"]) == ("1", "2", "1")  # one id treats one plant
+
+
+@pytest.mark.slow
+def test_demo_prints_and_reports_merged_ids(tmp_path):
+    out = rowsight("demo", "--out", tmp_path, "--frames", "90")
+    lines = [ln for ln in out.stdout.splitlines() if "HOTA" in ln]
+    assert len(lines) == 3 and all("merged ids" in ln and "missed" in ln for ln in lines)
+    assert "switching times" in out.stdout
+    assert "<th>merged ids</th>" in (tmp_path / "report.html").read_text()
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["spray"]["valve_times"] == "actual"
+    assert all("merged_ids" in t["spray"] for t in metrics["tracking"].values())
 
 
 @pytest.mark.parametrize(

@@ -33,9 +33,10 @@ def test_config_mirrors_constructor_and_yaml(section, name):
 
 def test_user_file_overrides_and_rejects_unknown(tmp_path):
     p = tmp_path / "my.yaml"
-    p.write_text("tracker:\n  fieldmap:\n    min_hits: 4\n")
-    assert component_config("tracker", "fieldmap", p).min_hits == 4
-    p.write_text("tracker:\n  fieldmap:\n    min_hit: 4\n")
+    p.write_text("tracker:\n  fieldmap:\n    lifecycle:\n      min_hits: 4\n")
+    cfg = component_config("tracker", "fieldmap", p)
+    assert cfg.lifecycle.min_hits == 4 and cfg.report == type(cfg.report)()  # the rest keeps its defaults
+    p.write_text("tracker:\n  fieldmap:\n    lifecycle:\n      min_hit: 4\n")
     with pytest.raises(ConfigError, match=r"unknown key 'min_hit'.*known: "):
         component_config("tracker", "fieldmap", p)
     p.write_text("tracker:\n  fieldmapp: {}\n")

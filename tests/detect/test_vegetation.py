@@ -180,3 +180,24 @@ def test_scale_changes_speed_not_the_answer() -> None:
     assert len(full) == len(half) == len(quarter) == 3
     np.testing.assert_allclose(np.sort(half.centroids, axis=0), np.sort(full.centroids, axis=0), atol=1.5)
     np.testing.assert_allclose(np.sort(quarter.xyxy, axis=0), np.sort(full.xyxy, axis=0), atol=4.0)
+
+
+def test_boxes_leave_out_a_pale_halo_but_the_mask_keeps_it() -> None:
+    # a vivid plant with a pale green ring around it (mixed leaf-edge and shadow pixels)
+    img = soil(240, 320, seed=3)
+    cv2.circle(img, (160, 120), 40, (70, 120, 95), -1)  # pale ring out to r = 40
+    cv2.circle(img, (160, 120), 30, LEAF_BGR, -1)  # the leaves, r = 30
+    f = frame(img)
+    tight = VegetationDetector().detect(f)
+    loose = VegetationDetector(box_threshold="mask").detect(f)
+    assert len(tight) == len(loose) == 1
+    w_tight, w_loose = (float(d.xyxy[0, 2] - d.xyxy[0, 0]) for d in (tight, loose))
+    assert w_tight == pytest.approx(60.0, abs=3.0) and w_loose > w_tight + 8.0
+    assert tight.areas[0] == pytest.approx(loose.areas[0])  # the region (and its area) is the same
+    # the segmentation mask keeps the halo either way
+    assert VegetationDetector().segment(img)[120, 160 + 35]
+
+
+def test_an_unknown_box_threshold_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="box_threshold"):
+        VegetationDetector(box_threshold="tight")  # type: ignore[arg-type]

@@ -41,7 +41,8 @@ CASES = {
                                             num_tracker_ids=3)),
     "re-entry with a new id": (REENTRY_GT, REENTRY_TR, dict(idsw=1, duplicates=1, sprayed_multiple=1)),
     "one id over two plants": (HANDOVER_GT, HANDOVER_TR, dict(idsw=0, idf1=50, mota=100, merged_ids=1,
-                                                              duplicates=0, num_tracker_ids=1)),
+                                                              duplicates=0, num_tracker_ids=1, sprayed_once=1,
+                                                              missed=1, lost_to_merged_ids=1)),
     "empty tracks": (TWO, [], dict(hota=0, deta=0, assa=0, mota=0, idf1=0, idsw=0, missed=2,
                                    num_tracker_ids=0)),
 }

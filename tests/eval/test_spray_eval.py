@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import pytest
 from rowsight.act.spray import Boom, Nozzle, SprayPlanner, default_boom, save_boom
 from rowsight.core.errors import InputError
 from rowsight.eval.spray import (
+    ACTUAL_EVENTS_FILE,
     BoomGeometry,
     PlantDiscs,
     PoseTrack,
@@ -28,6 +30,7 @@ from rowsight.eval.spray import (
     read_plants_csv,
     read_poses_csv,
     read_valve_events_csv,
+    valve_events_file,
     write_valve_events_csv,
 )
 from tests.act.test_spray_harness import CAMERA_FOOTPRINT_M, evaluate, row_plants, run_planner, speed_profile
@@ -89,7 +92,7 @@ def test_full_pass_covers_the_disc_and_counts_chemical() -> None:
     assert ev.floors_met()
 
 
-def test_two_passes_over_a_plant_are_a_double_spray() -> None:
+def test_a_valve_reopening_in_one_pass_sprays_the_overlap_twice() -> None:
     poses, n = _line(), ONE.nozzles[0]
     plants = _plants((0.0, 0.0, 0.05))
     t0, t1 = _lead_time(poses, -0.06, n), _lead_time(poses, 0.11, n)
@@ -189,7 +192,9 @@ def test_files_give_the_same_result_as_arrays(tmp_path: Path) -> None:
     from_files = evaluate_spray(tmp_path / "poses.csv", tmp_path / "plants.csv", tmp_path / "valve_events.csv",
                                 camera_footprint_m=CAMERA_FOOTPRINT_M)
     from_arrays = evaluate(run, poses, plants, boom)
-    assert from_files.as_dict(per_plant=False) == pytest.approx(from_arrays.as_dict(per_plant=False), rel=1e-6)
+    a, b = from_files.as_dict(per_plant=False), from_arrays.as_dict(per_plant=False)
+    assert a.pop("valve_times") == b.pop("valve_times") == "intended"
+    assert a == pytest.approx(b, rel=1e-6)
     assert [(p.id, p.sprays, p.eligible) for p in from_files.plants] == [
         (p.id, p.sprays, p.eligible) for p in from_arrays.plants]
     assert len(read_valve_events_csv(tmp_path / "valve_events.csv")) == len(run.rows)
@@ -216,6 +221,41 @@ def test_bad_files_give_one_line_errors(tmp_path: Path, name: str, text: str, ma
     with pytest.raises(InputError, match=match) as err:
         reader[name](tmp_path / name)
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(("has_actual", "asked", "scored"), [
+    (True, "auto", "actual"), (False, "auto", "intended"), (True, "intended", "intended"),
+    (True, "actual", "actual"), (False, "actual", None), (True, "planned", None),
+])
+def test_the_actual_valve_times_are_scored_when_present(tmp_path: Path, has_actual: bool, asked: str,
+                                                         scored: str | None) -> None:
+    events = tmp_path / "valve_events.csv"
+    write_valve_events_csv(events, [])
+    if has_actual:
+        write_valve_events_csv(tmp_path / ACTUAL_EVENTS_FILE, [])
+    if scored is None:
+        with pytest.raises(InputError, match=r"valve_actual|valve_times"):
+            valve_events_file(events, asked)
+        return
+    path, which = valve_events_file(events, asked)
+    assert which == scored and path.name == (ACTUAL_EVENTS_FILE if scored == "actual" else "valve_events.csv")
+
+
+def test_late_valves_are_scored_where_the_spray_landed(tmp_path: Path) -> None:
+    poses, n = _line(), ONE.nozzles[0]
+    plants = _plants((0.0, 0.0, 0.05))
+    t0, t1 = _lead_time(poses, -0.06, n), _lead_time(poses, 0.11, n)
+    _write_run(tmp_path, poses, plants, [ValveEventRow(t0, 1, 0, 1, "open"), ValveEventRow(t1, 2, 0, 1, "close")],
+               ONE)
+    late = 0.2  # 10 cm at 0.5 m/s: past the footprint's 5 cm
+    write_valve_events_csv(tmp_path / ACTUAL_EVENTS_FILE, [(t0 + late, 1, 0, 1, "open"), (t1 + late, 2, 0, 1, "close")])
+    files = (tmp_path / "poses.csv", tmp_path / "plants.csv")
+    planned = evaluate_spray(*files, valve_events_file(tmp_path / "valve_events.csv", "intended")[0])
+    landed = evaluate_spray(*files, valve_events_file(tmp_path / "valve_events.csv")[0], valve_times="actual")
+    assert planned.plants[0].coverage == pytest.approx(1.0) and planned.valve_times == "intended"
+    assert landed.valve_times == "actual" and landed.plants[0].coverage < 0.8
+    with pytest.raises(InputError, match="valve_times"):
+        evaluate_spray(*files, tmp_path / "valve_events.csv", valve_times="auto")
 
 
 def test_missing_files_and_unknown_nozzles(tmp_path: Path) -> None:
@@ -265,6 +305,51 @@ def test_adjacent_nozzles_in_one_pass_are_one_application_even_when_turning() ->
     ev = evaluate_spray_arrays(poses, plants, both, TWO)
     p = ev.plants[0]
     assert p.sprays == 2 and p.coverage == pytest.approx(1.0) and not p.double_sprayed
+    assert p.passes == p.passes_sprayed == 1 and ev.sprayed_in_several_passes == 0
+
+
+# ------------------------------------------------------------------------------------------ passes
+def _there_and_back(turn_x: float, speed: float = 0.5, rate: float = 100.0) -> tuple[PoseTrack, Any, Any]:
+    """Robot x from -1 to *turn_x* and back to -1 along field x; returns the poses and two functions giving
+    the time the robot is at x on the way out and on the way back."""
+    t_turn = (turn_x + 1.0) / speed
+    t = np.arange(0.0, 2.0 * t_turn, 1.0 / rate)
+    x = np.where(t <= t_turn, -1.0 + speed * t, turn_x - speed * (t - t_turn))
+    poses = PoseTrack(t, x, np.zeros(len(t)), np.zeros(len(t)))
+    return poses, (lambda xr: (xr + 1.0) / speed), (lambda xr: t_turn + (turn_x - xr) / speed)
+
+
+# The plant (x 0, y 0.03, r 0.05) lies on the seam: nozzle 0's strip (y 0 … 0.3) holds 86 % of it, nozzle 1's
+# (y -0.3 … 0) the rest; both footprints are over it while the robot is at x 0.825 … 0.975. Turning at x 1.0
+# the robot leaves the plant's reach before coming back; turning at 0.95 it turns with the plant under the boom.
+PASS_CASES = {
+    # name: (turn x, intervals (nozzle, open, close) from (out, back, t_turn), double sprayed, passes sprayed)
+    "nozzle 0 in each pass, the neighbour open from one to the other": (
+        1.0, lambda o, b, tt: [(0, o(0.8), o(0.99)), (1, o(0.8), b(0.8)), (0, b(0.99), b(0.8))], True, 2),
+    "the same, turning over the plant": (
+        0.95, lambda o, b, tt: [(0, o(0.8), tt - 0.02), (1, o(0.8), b(0.8)), (0, tt + 0.02, b(0.8))], True, 2),
+    "both nozzles held open out and back": (1.0, lambda o, b, tt: [(0, o(0.8), b(0.8)), (1, o(0.8), b(0.8))],
+                                            True, 2),
+    "both held open, turning over the plant": (0.95, lambda o, b, tt: [(0, o(0.8), b(0.8)), (1, o(0.8), b(0.8))],
+                                               True, 2),
+    "both nozzles on the way out only": (1.0, lambda o, b, tt: [(0, o(0.8), o(0.99)), (1, o(0.8), o(0.99))],
+                                         False, 1),
+}
+
+
+@pytest.mark.parametrize("name", list(PASS_CASES))
+def test_a_second_pass_is_a_second_application(name: str) -> None:
+    turn_x, build, double, passes_sprayed = PASS_CASES[name]
+    poses, out, back = _there_and_back(turn_x)
+    t_turn = out(turn_x)
+    ev = evaluate_spray_arrays(poses, _plants((0.0, 0.03, 0.05)), _iv(*build(out, back, t_turn)), TWO)
+    p = ev.plants[0]
+    assert p.passes == 2 and p.passes_sprayed == passes_sprayed
+    assert p.coverage == pytest.approx(1.0)
+    assert p.double_sprayed is double and ev.double_sprayed == int(double)
+    assert ev.sprayed_in_several_passes == int(passes_sprayed >= 2)
+    if double:
+        assert p.double_fraction > 0.5
 
 
 def test_a_pulse_cut_by_the_end_of_the_recording_is_not_a_miss() -> None:

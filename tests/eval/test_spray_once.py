@@ -30,24 +30,35 @@ def plant(pid: int, x: float, frames: range | list[int], *, dx: float = 0.0) -> 
 ALL = range(1, 21)
 TWO = plant(1, 100, ALL) + plant(2, 300, ALL)
 
-FIELDS = ("plants", "sprayed_once", "sprayed_multiple", "duplicates", "missed", "merged_ids")
+FIELDS = ("plants", "sprayed_once", "sprayed_multiple", "duplicates", "missed", "merged_ids", "lost_to_merged_ids")
 SWITCH = plant(11, 100, range(1, 11)) + plant(13, 100, range(11, 21)) + plant(12, 300, ALL)
 REENTRY_GT = plant(1, 100, [*range(1, 9), *range(14, 21)]) + plant(2, 300, ALL)
 REENTRY_TR = plant(11, 100, range(1, 9)) + plant(21, 100, range(14, 21)) + plant(12, 300, ALL)
 HANDOVER_GT = plant(1, 100, range(1, 11)) + plant(2, 300, range(11, 21))
 HANDOVER_TR = plant(7, 100, range(1, 11)) + plant(7, 300, range(11, 21))
 OFFSET = plant(11, 100, ALL, dx=20) + plant(12, 300, ALL)
+# five plants coming into view one after another (columns 60 px apart), every one given the same id 9
+STAGGERED_GT = [r for k in range(5) for r in plant(k + 1, 60 + 60 * k, range(1 + 3 * k, 9 + 3 * k))]
+STAGGERED_TR = [(f, 9, *xy) for f, _, *xy in STAGGERED_GT]
 CASES = {
     # name: (gt rows, track rows, expected FIELDS)
-    "perfect": (TWO, plant(11, 100, ALL) + plant(12, 300, ALL), (2, 2, 0, 0, 0, 0)),
-    "id switch halfway": (TWO, SWITCH, (2, 1, 1, 1, 0, 0)),
-    "re-entry with a new id": (REENTRY_GT, REENTRY_TR, (2, 1, 1, 1, 0, 0)),
-    "one id over two plants": (HANDOVER_GT, HANDOVER_TR, (2, 2, 0, 0, 0, 1)),
+    "perfect": (TWO, plant(11, 100, ALL) + plant(12, 300, ALL), (2, 2, 0, 0, 0, 0, 0)),
+    "id switch halfway": (TWO, SWITCH, (2, 1, 1, 1, 0, 0, 0)),
+    "re-entry with a new id": (REENTRY_GT, REENTRY_TR, (2, 1, 1, 1, 0, 0, 0)),
+    "one id over two plants (hand-over)": (HANDOVER_GT, HANDOVER_TR, (2, 1, 0, 0, 1, 1, 1)),
+    "ids swap between two plants": (TWO, plant(7, 100, range(1, 11)) + plant(7, 300, range(11, 21))
+                                    + plant(8, 300, range(1, 11)) + plant(8, 100, range(11, 21)),
+                                    (2, 2, 0, 0, 0, 2, 0)),
+    "an id jumps onto a plant with its own id": (TWO, plant(7, 100, range(1, 11)) + plant(7, 300, range(11, 21))
+                                                 + plant(8, 300, range(1, 11)), (2, 2, 0, 0, 0, 1, 0)),
+    "one id on every plant, one after another": (STAGGERED_GT, STAGGERED_TR, (5, 1, 0, 0, 4, 1, 4)),
+    "one id on both plants in the same frames": (TWO, plant(7, 100, ALL) + plant(7, 300, ALL),
+                                                 (2, 1, 0, 0, 1, 1, 1)),
     "three ids on one plant": (plant(1, 100, ALL), plant(5, 100, range(1, 6)) + plant(6, 100, range(6, 12))
-                               + plant(8, 100, range(12, 21)), (1, 0, 1, 2, 0, 0)),
-    "empty tracks": (TWO, [], (2, 0, 0, 0, 2, 0)),
-    "boxes too far off (IoU 1/3)": (TWO, OFFSET, (2, 1, 0, 0, 1, 0)),
-    "no ground truth": ([], plant(11, 100, ALL), (0, 0, 0, 0, 0, 0)),
+                               + plant(8, 100, range(12, 21)), (1, 0, 1, 2, 0, 0, 0)),
+    "empty tracks": (TWO, [], (2, 0, 0, 0, 2, 0, 0)),
+    "boxes too far off (IoU 1/3)": (TWO, OFFSET, (2, 1, 0, 0, 1, 0, 0)),
+    "no ground truth": ([], plant(11, 100, ALL), (0, 0, 0, 0, 0, 0, 0)),
 }
 
 
@@ -64,10 +75,24 @@ def test_details_name_the_ids() -> None:
     gt_rows, tr_rows, _ = CASES["id switch halfway"]
     c = spray_once_counts(records(gt_rows), records(tr_rows))
     assert c.ids_per_plant == {1: [11, 13], 2: [12]}
-    gt_rows, tr_rows, _ = CASES["one id over two plants"]
+    gt_rows, tr_rows, _ = CASES["one id over two plants (hand-over)"]
     c = spray_once_counts(records(gt_rows), records(tr_rows))
     assert c.plants_per_merged_id == {7: [1, 2]}
-    assert spray_once_counts(records(TWO), records([])).ids_per_plant == {1: [], 2: []}
+    assert c.first_plant_per_merged_id == {7: 1}  # plant 2 gets nothing from id 7: the ledger holds it treated
+    assert c.ids_per_plant == {1: [7], 2: [7]}
+
+
+@pytest.mark.parametrize(("frames_2", "treated"), [
+    (range(12, 21), 1),  # id 7 reaches plant 1 (frame 5) before plant 2
+    (range(2, 21), 2),  # plant 2 first
+    (range(5, 21), 1),  # both from frame 5: the lower plant id
+])
+def test_a_merged_id_treats_the_plant_it_covered_first(frames_2: range, treated: int) -> None:
+    """Id 7 covers plant 1 from frame 5 and plant 2 from ``frames_2[0]`` (two boxes of id 7 in a frame)."""
+    c = spray_once_counts(records(plant(1, 100, ALL) + plant(2, 300, ALL)),
+                          records(plant(7, 100, range(5, 21)) + plant(7, 300, frames_2)))
+    assert c.first_plant_per_merged_id == {7: treated}
+    assert (c.sprayed_once, c.missed, c.lost_to_merged_ids) == (1, 1, 1)
 
 
 @pytest.mark.parametrize(
@@ -115,8 +140,9 @@ def test_bad_parameters_are_input_errors(kwargs: dict) -> None:
 def test_combine_sums_counts() -> None:
     a = spray_once_counts(*(records(r) for r in CASES["id switch halfway"][:2]))
     b = spray_once_counts(*(records(r) for r in CASES["empty tracks"][:2]))
-    c = SprayOnceCounts.combine([a, b])
-    assert (c.plants, c.sprayed_once, c.duplicates, c.missed) == (4, 1, 1, 2)
+    h = spray_once_counts(*(records(r) for r in CASES["one id over two plants (hand-over)"][:2]))
+    c = SprayOnceCounts.combine([a, b, h])
+    assert (c.plants, c.sprayed_once, c.duplicates, c.missed, c.merged_ids, c.lost_to_merged_ids) == (6, 2, 1, 3, 1, 1)
     assert c.ids_per_plant == {}
-    assert c.as_dict()["plants"] == 4
+    assert c.as_dict()["plants"] == 6
     assert a.sprayed_once_rate == 0.5

@@ -45,7 +45,16 @@ def test_tracks_round_trip(tmp_path: Path) -> None:
     np.testing.assert_array_equal(back.ids, rec.ids)
     np.testing.assert_allclose(back.xyxy, rec.xyxy, atol=0.011)
     np.testing.assert_allclose(back.scores, rec.scores, atol=1e-4)
-    assert (back.classes == -1).all() and (back.visibility == -1).all()  # tracker files use -1 there
+    assert (back.classes == -1).all()  # tracker files use -1 there
+    np.testing.assert_allclose(back.visibility, rec.visibility, atol=1e-3)  # the visible fraction, 9th column
+
+
+def test_tracks_without_visibility_write_minus_one(tmp_path: Path) -> None:
+    r = records()
+    rec = MotRecords(r.frame, r.ids, r.xyxy, r.scores)
+    write_mot(tmp_path / "t.txt", rec, "tracks")
+    assert all(line.endswith(",-1,-1,-1") for line in (tmp_path / "t.txt").read_text().splitlines())
+    assert (read_mot(tmp_path / "t.txt").visibility == -1).all()
 
 
 def test_gt_round_trip_keeps_flag_class_and_visibility(tmp_path: Path) -> None:

@@ -26,6 +26,12 @@ def test_config_loads_from_a_mapping_and_builds_the_simulator() -> None:
     assert sim.config == cfg
     assert len(cfg.layout.rows_y_m) == 4
     assert from_mapping(TopDownSimConfig, to_mapping(cfg)) == cfg
+    look = from_mapping(
+        TopDownSimConfig,
+        {"crop": "spinach", "soil_dry_bgr": [40, 45, 54], "soil_moisture": 0.9, "leaf_hue_shift_deg": -10},
+    )
+    assert look.soil_dry_bgr == (40.0, 45.0, 54.0) and look.crop == "spinach"
+    assert TopDownSimulator.from_config(look).config == look
 
 
 def test_default_camera_has_the_lettucemot_footprint() -> None:
@@ -45,6 +51,20 @@ def test_default_camera_has_the_lettucemot_footprint() -> None:
         {"missing_rate": 1.0},
         {"noise_sigma": -1.0},
         {"unknown_key": 1},
+        {"crop": "redleaf"},
+        {"leaf_hue_shift_deg": 60.0},
+        {"plant_size_scale": 0.0},
+        {"leaf_count_scale": -1.0},
+        {"leaf_value_scale": float("nan")},
+        {"soil_dry_bgr": [300.0, 0.0, 0.0]},
+        {"soil_moist_bgr": [10.0, 20.0]},
+        {"soil_moisture": 1.5},
+        {"soil_clod_size_m": 0.0},
+        {"stone_density_per_m2": 1000.0},
+        {"stone_size_scale": 0.0},
+        {"soil_ridges": 0.8},
+        {"plant_shadow_strength": 1.5},
+        {"white_balance_spread": -0.1},
     ],
 )
 def test_bad_values_are_config_errors(mapping: dict) -> None:

@@ -9,10 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
+from rowsight.core.errors import InputError
 from rowsight.io.calibration import load_camera
 from rowsight.io.mot import read_mot, read_seqinfo
 from rowsight.io.odometry import read_odometry_csv
-from rowsight.sim.topdown import write_sequence
+from rowsight.sim.topdown import gt_records, write_sequence
 from tests.sim.conftest import small_sim
 
 
@@ -65,3 +66,36 @@ def test_run_write_is_write_sequence(tmp_path: Path) -> None:
     run = small_sim().run("straight", seed=1, frames=3)
     out = run.write(tmp_path / "s", jpeg_quality=80, name="custom")
     assert read_seqinfo(out).name == "custom"
+
+
+@pytest.mark.parametrize("min_visibility", [0.0, 0.3, 0.75, 1.0])
+def test_gt_leaves_out_crops_below_the_visibility_threshold(min_visibility: float) -> None:
+    run = small_sim().run("straight", seed=3, frames=15)
+    full, kept = gt_records(run), gt_records(run, min_visibility)
+    expect = full.visibility >= min_visibility
+    assert len(kept) == int(expect.sum()) and (min_visibility > 0) == (len(kept) < len(full))
+    np.testing.assert_array_equal(kept.ids, full.ids[expect])
+    np.testing.assert_array_equal(kept.visibility, full.visibility[expect])  # column 9 stays the fraction
+    np.testing.assert_array_equal(kept.xyxy, full.xyxy[expect])
+
+
+def test_write_sequence_applies_and_records_the_visibility_threshold(tmp_path: Path) -> None:
+    import yaml
+
+    run = small_sim().run("straight", seed=3, frames=6)
+    out = write_sequence(run, tmp_path / "s", min_visibility=0.3, extra_meta={"look_seed": 7})
+    gt = read_mot(out / "gt" / "gt.txt")
+    assert len(gt) == len(gt_records(run, 0.3)) and gt.visibility.min() >= 0.3
+    meta = yaml.safe_load((out / "sim.yaml").read_text())
+    assert meta["min_visibility"] == 0.3 and meta["look_seed"] == 7 and "config" in meta
+    bare = write_sequence(run, tmp_path / "bare", write_images=False)
+    assert not any((bare / "img1").iterdir()) and (bare / "gt" / "gt.txt").is_file()
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5])
+def test_bad_visibility_thresholds_are_input_errors(bad: float, tmp_path: Path) -> None:
+    run = small_sim().run("straight", seed=3, frames=2)
+    with pytest.raises(InputError):
+        gt_records(run, bad)
+    with pytest.raises(InputError):
+        write_sequence(run, tmp_path / "x", min_visibility=bad)

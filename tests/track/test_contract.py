@@ -1,4 +1,11 @@
-"""Contract tests every registered tracker must pass (trackers added later are covered too)."""
+"""Contract tests every registered tracker must pass (trackers added later are covered too).
+
+``NAMES`` is every tracker in the registry after ``load_builtin_trackers()`` (``fieldmap``,
+``lettucetrack``, ``sort`` today); every test below runs for each of them. Each frame's output is checked
+by :func:`check_tracks`: a ``Tracks``, ids unique in the frame, and ``det_index`` either -1 (a predicted
+box) or a valid index into *that frame's* detections, no detection claimed by two tracks, and the track's
+box overlapping the detection it claims.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +14,15 @@ import dataclasses
 import numpy as np
 import pytest
 
+from rowsight.core.boxes import box_iou
+from rowsight.core.camera import Camera
 from rowsight.core.config import config_defaults, constructor_defaults
 from rowsight.core.detections import Detections
+from rowsight.core.errors import InputError
+from rowsight.core.frame import Frame
 from rowsight.core.tracks import Tracks
+from rowsight.detect.base import create_detector
+from rowsight.sim.topdown import TopDownSimulator
 from rowsight.track.base import TRACKERS, Tracker, create_tracker, load_builtin_trackers
 from tests.conftest import make_detections
 from tests.track.fields import back_and_forth, detections, ground_truth, make_field
@@ -18,8 +31,24 @@ load_builtin_trackers()
 NAMES = TRACKERS.names()
 
 
+def check_tracks(tracks: Tracks, detections: Detections) -> None:
+    """The per-frame output contract: *tracks* returned for this frame's *detections*."""
+    assert isinstance(tracks, Tracks)
+    assert len(np.unique(tracks.ids)) == len(tracks)
+    di = tracks.det_index
+    assert np.all((di == -1) | ((di >= 0) & (di < len(detections)))), (di.tolist(), len(detections))
+    matched = di[di >= 0]
+    assert len(np.unique(matched)) == len(matched), f"one detection claimed by several tracks: {di.tolist()}"
+    if len(matched):
+        iou = box_iou(tracks.xyxy[di >= 0], detections.xyxy[matched]).diagonal()
+        assert np.all(iou > 0), f"tracks do not overlap the detections they claim: IoU {iou.round(3).tolist()}"
+
+
 def run(tracker: Tracker, frames: list[Detections], **kw: object) -> list[Tracks]:
-    return [tracker.update(d, t_s=i / 30.0, **kw) for i, d in enumerate(frames)]
+    out = [tracker.update(d, t_s=i / 30.0, **kw) for i, d in enumerate(frames)]
+    for d, t in zip(frames, out, strict=True):
+        check_tracks(t, d)
+    return out
 
 
 def steady_plant(
@@ -35,8 +64,17 @@ def field_frames() -> list[Detections]:
     return [dets[f] for f in sorted(dets)]
 
 
+@pytest.fixture(scope="module")
+def sim_frames() -> tuple[Camera, list[Frame], list[Detections]]:
+    """Every 9th frame of a seeded simulator run (forward, stop, reverse): real images and odometry."""
+    run = TopDownSimulator().run("back-and-forth", seed=0)
+    frames = [run.frame(i) for i in range(0, len(run), 9)]
+    detector = create_detector("crops", camera=run.camera)
+    return run.camera, frames, [detector.detect(f) for f in frames]
+
+
 def test_builtin_trackers_are_registered():
-    assert {"sort", "lettucetrack"} <= set(NAMES)
+    assert {"fieldmap", "lettucetrack", "sort"} <= set(NAMES)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -57,10 +95,41 @@ def test_one_plant_moving_steadily_keeps_one_id(name):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_ids_unique_within_each_frame(name, field_frames):
-    for t in run(create_tracker(name), field_frames):
-        assert len(np.unique(t.ids)) == len(t)
-        assert np.all(t.det_index < 10_000)
+def test_ids_unique_and_det_index_valid_in_each_frame(name, field_frames):
+    out = run(create_tracker(name), field_frames)  # run() applies check_tracks to every frame
+    assert sum(int((t.det_index >= 0).sum()) for t in out) > 0.5 * sum(len(d) for d in field_frames)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_det_index_refers_to_this_frames_detections(name, field_frames):
+    # the frame's detections reversed and thinned: det_index must index *this* list, not an earlier one
+    frames = [d[np.arange(len(d))[::-1][: max(len(d) - i % 3, 0)]] for i, d in enumerate(field_frames)]
+    out = run(create_tracker(name), frames)
+    assert any(np.any(t.det_index >= 0) for t in out)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_contract_on_simulated_images_with_camera_and_odometry(name, sim_frames):
+    camera, frames, dets = sim_frames
+    tracker = create_tracker(name, camera=camera)
+    out = []
+    for f, d in zip(frames, dets, strict=True):
+        t = tracker.update(d, image=f.image, odometry=f.odometry, t_s=f.t_s)
+        check_tracks(t, d)
+        out.append(t)
+    assert any(np.any(t.det_index >= 0) for t in out)  # contract, not accuracy: 9-frame jumps are hard
+
+
+def test_check_tracks_rejects_bad_det_index():
+    # the check itself can fail: an index past the frame's detections, or onto a box far away
+    dets = make_detections([(100.0, 100.0), (400.0, 400.0)])
+    good = Tracks(np.array([1, 2]), dets.xyxy, det_index=np.array([0, -1]))
+    check_tracks(good, dets)
+    for det_index in ([2, -1], [1, -1], [0, 0]):
+        with pytest.raises(AssertionError):
+            check_tracks(Tracks(np.array([1, 2]), dets.xyxy, det_index=np.array(det_index)), dets)
+    with pytest.raises(InputError, match="det_index"):  # below -1 is refused by Tracks itself
+        Tracks(np.array([1, 2]), dets.xyxy, det_index=np.array([-2, -1]))
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -84,7 +153,7 @@ def test_inputs_are_not_modified(name, field_frames):
     before = [(d.xyxy.copy(), d.scores.copy(), d.centroids.copy()) for d in field_frames]
     tracker = create_tracker(name)
     for i, d in enumerate(field_frames[:30]):
-        tracker.update(d, image=image, t_s=i / 30.0)
+        check_tracks(tracker.update(d, image=image, t_s=i / 30.0), d)
     assert np.array_equal(image, image_copy)
     for d, (xyxy, scores, cen) in zip(field_frames, before, strict=False):
         assert np.array_equal(d.xyxy, xyxy)
@@ -109,6 +178,8 @@ def test_instances_do_not_share_id_counters(name, field_frames):
     for i, (d, expected) in enumerate(zip(field_frames, alone, strict=True)):
         t1 = first.update(d, t_s=i / 30.0)
         t2 = second.update(d, t_s=i / 30.0)
+        check_tracks(t1, d)
+        check_tracks(t2, d)
         assert np.array_equal(t1.ids, expected.ids)
         assert np.array_equal(t2.ids, expected.ids)
 

@@ -185,3 +185,24 @@ def test_any_heading_search_finds_a_turned_robot_and_refuses_symmetric_rows():
     view = rows[np.abs(rows[:, 0] - 2.0) < 0.5]
     res = relocalize_any_heading(truth.inverse().apply(view), rows, (1.0, 0.0), search_radius_m=4.0)
     assert not res.ok and res.reason == "ambiguous"
+
+
+@pytest.mark.data
+@pytest.mark.parametrize(
+    "trajectory, floors",
+    [("reversed", True), ("late_start", True), ("mirror_y", True), ("stops", True), ("sub2", False),
+     ("zigzag", True)],
+)
+def test_other_trajectories_of_bf1_keep_one_id_per_plant(trajectory, floors):
+    # trajectories made from the real one (a report seed: never tuned on); at the recorded frame rate the
+    # issue's floors hold, at twice the speed (sub2) only the spray-once promise is asserted
+    from rowsight.sim.trajectories import standard_trajectories
+
+    gt = read_mot(shared_data("lettucemot", "BF1", "gt.txt"))
+    traj = standard_trajectories(gt, (810, 1080), gt.max_frame())[trajectory]
+    dets = replay_detections(traj.gt, ReplayNoise(3.0, 0.05, 0.05, 0.3), 7, traj.image_size, traj.num_frames)
+    cam = Camera.nadir(width_px=traj.image_size[0], height_px=traj.image_size[1])
+    m = evaluate_mot(traj.gt, run_tracker(FieldMapTracker(camera=cam), dets), num_frames=traj.num_frames)
+    assert m.spray.duplicates == 0 and m.spray.merged_ids == 0
+    if floors:
+        assert m.idf1 >= 97.0 and m.hota >= 85.0

@@ -45,6 +45,21 @@ def test_a_frame_does_not_depend_on_how_many_are_replayed():
     assert all(np.array_equal(short[f].xyxy, long[f].xyxy) for f in short)
 
 
+@pytest.mark.parametrize(
+    "noise, box_sum, score_sum, count",
+    [
+        (ReplayNoise(), 1247919.0824668477, 437.1128164204795, 585),
+        (ReplayNoise(jitter_px=6, frame_drop_rate=0.1, fp_per_frame=2), 1333019.6941880945, 468.85168923260716, 632),
+    ],
+)
+def test_white_noise_replays_what_it_always_did(noise, box_sum, score_sum, count):
+    """Golden values from the replay before the field models were added (same seed, same draws)."""
+    out = replay_detections(grid_gt(50), noise, 3)
+    assert sum(len(d) for d in out.values()) == count
+    assert sum(float(d.xyxy.sum()) for d in out.values()) == pytest.approx(box_sum, rel=1e-12)
+    assert sum(float(d.scores.sum()) for d in out.values()) == pytest.approx(score_sum, rel=1e-12)
+
+
 def test_every_frame_is_present():
     gt = MotRecords(np.array([2, 5]), np.array([1, 1]), np.array([[10.0, 10, 50, 50]] * 2), np.ones(2))
     out = replay_detections(gt, QUIET, 0, num_frames=8)

@@ -20,7 +20,7 @@ from rowsight.core.detections import Detections
 from rowsight.core.tracks import Tracks
 from rowsight.detect.base import create_detector
 from rowsight.eval.detection import evaluate_detections
-from rowsight.eval.mot import MotMetrics, evaluate_mot
+from rowsight.eval.mot import MotMetrics, evaluate_mot, visible_ground_truth
 from rowsight.io.mot import detections_to_mot, read_mot, tracks_to_mot, write_mot
 from rowsight.io.sources import open_source
 from rowsight.sim.topdown import TopDownSimulator, write_sequence
@@ -47,12 +47,13 @@ class DemoResult:
         for name, m in self.tracking.items():
             s = m.spray
             lines.append(f"  {name:<13} HOTA {m.hota:5.1f}  IDF1 {m.idf1:5.1f}  plants sprayed twice or more: "
-                         f"{s.sprayed_multiple} of {s.plants}")
+                         f"{s.sprayed_multiple} of {s.plants}, missed {s.missed}, merged ids {s.merged_ids}")
         if self.spray:
             sp, b = self.spray, self.baseline
             lines.append(f"  spraying: {sp['covered_95']} of {sp['eligible']} plants ≥ 95 % covered, "
                          f"{sp['double_sprayed']} sprayed twice (every-detection baseline: {b['double_sprayed']}), "
-                         f"chemical {100 * (sp['chemical_vs_blanket'] or 0):.0f} % of blanket spraying")
+                         f"chemical {100 * (sp['chemical_vs_blanket'] or 0):.0f} % of blanket spraying "
+                         f"(scored on the valves' {sp.get('valve_times', 'intended')} switching times)")
         lines.append(f"  → {self.out_dir / 'report.html'}, {self.out_dir / 'overlay.mp4'}, "
                      f"{self.out_dir / 'metrics.json'}")
         return "\n".join(lines)
@@ -124,7 +125,7 @@ def run_demo(out_dir: str | Path = "rowsight-demo", frames: int | None = None, s
     for name in TRACKERS_SHOWN:
         rec = tracks_to_mot(per_trk[name])
         write_mot(out / "tracks" / f"{name}.txt", rec, kind="tracks")
-        tracking[name] = evaluate_mot(gt, rec, num_frames=n)
+        tracking[name] = evaluate_mot(visible_ground_truth(gt), rec, num_frames=n)  # MOTChallenge style
 
     seconds = time.perf_counter() - t0
     result = DemoResult(out, n, seconds, det_metrics.as_dict(), tracking, spray_eval.as_dict(per_plant=False),
@@ -151,16 +152,20 @@ def _write_report(out: Path, res: DemoResult, per_trk: dict[str, dict[int, Track
     rep.heading("Spraying (fieldmap tracker, spray planner, SQLite ledger, simulated valves)")
     sp, b = res.spray, res.baseline
     rep.table(["sprayer", "crops", "eligible", "≥ 95 % covered", "mean coverage", "plants sprayed twice",
-               "sprays on bare soil", "chemical (ml)", "% of blanket spraying"],
+               "sprayed in 2+ passes", "sprays on bare soil", "chemical (ml)", "% of blanket spraying"],
               [["rowsight (track once, spray once)", sp["crops"], sp["eligible"], sp["covered_95"],
-                100 * sp["mean_coverage"], sp["double_sprayed"], sp["sprays_missing"], sp["chemical_ml"],
-                100 * (sp["chemical_vs_blanket"] or 0)],
+                100 * sp["mean_coverage"], sp["double_sprayed"], sp["sprayed_in_several_passes"],
+                sp["sprays_missing"], sp["chemical_ml"], 100 * (sp["chemical_vs_blanket"] or 0)],
                ["every detection, every frame (no tracking)", b["crops"], b["eligible"], b["covered_95"],
-                100 * b["mean_coverage"], b["double_sprayed"], b["sprays_missing"], b["chemical_ml"],
-                100 * (b["chemical_vs_blanket"] or 0)],
-               ["blanket (all nozzles, whole run)", sp["crops"], "", "", "", "", "", sp["blanket_ml"], 100.0]])
+                100 * b["mean_coverage"], b["double_sprayed"], b["sprayed_in_several_passes"], b["sprays_missing"],
+                b["chemical_ml"], 100 * (b["chemical_vs_blanket"] or 0)],
+               ["blanket (all nozzles, whole run)", sp["crops"], "", "", "", "", "", "", sp["blanket_ml"], 100.0]])
+    times = ("the times the simulated valves really switched (their latency and jitter included)"
+             if sp.get("valve_times") == "actual" else "the planner's intended valve times")
     rep.paragraph("Eligible: crops the boom passed over after the camera had seen them (the boom is 0.9 m behind "
-                  "the camera; plants at the far end of the drive never pass under it). " + spray_summary, small=True)
+                  "the camera; plants at the far end of the drive never pass under it). A plant is sprayed twice "
+                  "when two applications cover the same part of it: each pass of the boom over it is one. "
+                  f"rowsight is scored on {times}. " + spray_summary, small=True)
     saved = sp["blanket_ml"] - sp["chemical_ml"]
     rep.svg(bar_chart({"rowsight": sp["chemical_ml"], "every detection": b["chemical_ml"], "blanket": sp["blanket_ml"]},
                       f"Chemical used (ml) — {saved:.0f} ml saved against blanket spraying", "ml"))
@@ -168,14 +173,17 @@ def _write_report(out: Path, res: DemoResult, per_trk: dict[str, dict[int, Track
     d = res.detection
     rep.table(["precision", "recall", "F1", "mean IoU", "TP", "FP", "FN"],
               [[d["precision"], d["recall"], d["f1"], d["mean_iou"], d["tp"], d["fp"], d["fn"]]])
-    rep.heading("Tracking (TrackEval) and spray-once counts, all three trackers on identical detections")
+    rep.heading("Tracking (TrackEval) and spray-once counts, all three trackers on identical detections; ground "
+                "truth in MOTChallenge style (plants less than 30 % in view left out)")
     rows = []
     for name, m in res.tracking.items():
         s = m.spray
         rows.append([name, m.hota, m.deta, m.assa, m.mota, m.idf1, m.idsw, s.plants, s.sprayed_once,
-                     s.sprayed_multiple, s.duplicates, s.missed])
+                     s.sprayed_multiple, s.duplicates, s.missed, s.merged_ids])
     rep.table(["tracker", "HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "plants", "sprayed once",
-               "sprayed twice+", "extra ids", "missed"], rows)
+               "sprayed twice+", "extra ids", "missed", "merged ids"], rows)
+    rep.paragraph("A merged id covers several plants: it treats only the first, the ledger holds the others "
+                  "as treated, so they count as missed.", small=True)
     rep.svg(bar_chart({k: float(v.spray.sprayed_multiple) for k, v in res.tracking.items()},
                       "Plants that would be sprayed more than once (lower is better)", "plants"))
     series = {}

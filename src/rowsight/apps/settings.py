@@ -61,6 +61,8 @@ def component_config(section: str, name: str, path: str | Path | None) -> Any:
             raise ConfigError(f"{where}: unknown {section} {unknown[0]!r}; known: {', '.join(known_names)}")
         mapping = block.get(name) or {}
         where += f": {section}.{name}"
+    elif set(data) & {s for s, _ in COMPONENTS}:
+        mapping = {}  # a file in the shipped layout that configures other components only
     else:
         mapping = data
     return from_mapping(cfg_cls, mapping, where=where)

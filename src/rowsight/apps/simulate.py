@@ -7,7 +7,8 @@ from pathlib import Path
 
 from rowsight.apps.common import Progress, no_progress
 from rowsight.apps.settings import component_config
-from rowsight.sim.topdown import TopDownSimulator, write_sequence
+from rowsight.core.errors import InputError
+from rowsight.sim.topdown import TopDownSimulator, describe_look, random_look, write_sequence
 
 
 def simulate_topdown_sequence(
@@ -18,6 +19,8 @@ def simulate_topdown_sequence(
     crop: str | None = None,
     config_path: str | Path | None = None,
     progress: Progress = no_progress,
+    look_seed: int | None = None,
+    min_visibility: float = 0.0,
 ) -> str:
     """Simulate and write a sequence folder; returns a one-line summary.
 
@@ -26,15 +29,36 @@ def simulate_topdown_sequence(
         scenario: Motion scenario name.
         seed: Random seed (same seed, same sequence).
         frames: Frame count (``None``: the scenario's natural length).
-        crop: ``"lettuce"`` or ``"cabbage"``; overrides the config file.
+        crop: A crop species (``lettuce``, ``cabbage``, ``oakleaf``, ``endive``, ``spinach``); overrides
+            the config file and the random look.
         config_path: YAML with ``TopDownSimConfig`` keys (or a full rowsight config).
+        progress: Called with ``(frames written, total)``.
+        look_seed: Draw the whole field look (crop, camera, rows, soil, weeds, light) from this seed with
+            :func:`rowsight.sim.topdown.random_look`, on top of the config file; ``None`` keeps the
+            config's look.
+        min_visibility: ``gt.txt`` leaves out crops less visible than this fraction (0.3: the
+            MOTChallenge convention; 0 keeps every crop in view).
+
+    Raises:
+        InputError: A negative look seed or a visibility outside ``[0, 1]``.
     """
     cfg = component_config("simulator", "topdown", config_path)
+    extra: dict[str, object] = {}
+    if look_seed is not None:
+        if look_seed < 0:
+            raise InputError("--look-seed", "a non-negative integer", repr(look_seed))
+        cfg = random_look(look_seed, cfg)
+        extra["look_seed"] = int(look_seed)
     if crop is not None:
         cfg = dataclasses.replace(cfg, crop=crop)
+    if not 0.0 <= min_visibility <= 1.0:
+        raise InputError("--min-visibility", "a visible fraction in [0, 1]", repr(min_visibility))
     sim = TopDownSimulator.from_config(cfg)
     run = sim.run(scenario, seed=seed, frames=frames)
     total = len(run)
-    folder = write_sequence(run, out, progress=lambda done: progress(done, total))
+    folder = write_sequence(
+        run, out, progress=lambda done: progress(done, total), min_visibility=min_visibility, extra_meta=extra
+    )
     crops = int((run.plants.class_ids == 0).sum())
-    return f"{total} frames of '{scenario}' (seed {seed}, {crops} crop plants) → {folder}"
+    look = f"; look {look_seed}: {describe_look(cfg)}" if look_seed is not None else ""
+    return f"{total} frames of '{scenario}' (seed {seed}, {crops} crop plants{look}) → {folder}"

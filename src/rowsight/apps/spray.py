@@ -14,7 +14,8 @@ same ledger and run name, it resumes after the last committed frame with the che
 restored exactly and primed with the last frame's image), so the rest of the run is what an uninterrupted
 run would have done: no plant sprayed twice (the ledger refuses a second claim in any case), no treatment
 record lost. ``valve_events.csv`` is written from the ledger at the end, so it holds every committed event
-of every attempt.
+of every attempt. With the simulated driver, ``valve_actual.csv`` (same columns) holds when its valves
+really switched (latency and jitter included), for an invocation that ran the whole sequence.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
 from rowsight.core.tracks import Tracks
 from rowsight.detect.base import create_detector
+from rowsight.eval.spray import ACTUAL_EVENTS_FILE
 from rowsight.io.mot import read_mot, read_seqinfo
 from rowsight.io.odometry import OdometryTrack, read_odometry_csv
 from rowsight.io.sources import open_source
@@ -104,12 +106,13 @@ class _FrameFeed:
         self.total: int | None = len(self.det_map) if self.det_map is not None else None
 
     def frames(self, start: int) -> Any:
-        """Yield ``(frame_number, Frame | None, Detections, t_s, odometry)`` for frames after *start*."""
+        """Yield ``(frame_number, Frame | None, Detections, t_s, odometry)`` from frame ``start − 1`` on (the
+        frame before *start* primes a resumed tracker's image ego-motion)."""
         if self.has_images and (self.use_images or self.det_map is None):
             with open_source(self.source) as src:
                 self.frame_rate_hz = src.frame_rate_hz
                 self.total = src.num_frames
-                for frame in src.iter_from(max(start - 1, 0)):
+                for frame in src.iter_from(max(start - 2, 0)):  # 0-based index of frame number start − 1
                     f = frame.index + 1
                     d = self.det_map.get(f, Detections.empty()) if self.det_map is not None else \
                         self.detector.detect(frame)  # type: ignore[union-attr]
@@ -155,8 +158,10 @@ def run_spray(
         source: As for ``rowsight track``: a MOTChallenge sequence folder, a video or an image folder (or a
             folder with only detections when *detections* is given).
         ledger_url: ``sqlite:///path.db`` or ``postgresql://…``.
-        out_dir: Writes ``valve_events.csv`` (``t_s,frame,nozzle,plant_id,action``), ``nozzles.yaml`` (the
-            boom used) and ``spray_summary.json``.
+        out_dir: Writes ``valve_events.csv`` (``t_s,frame,nozzle,plant_id,action``: the planner's intended
+            ground times), ``nozzles.yaml`` (the boom used) and ``spray_summary.json``; with the simulated
+            driver also ``valve_actual.csv`` (the same columns, when the valves really switched), except
+            after a resume, whose driver saw only part of the run (a stale one is then removed).
         tracker: Registered tracker name (it must have ``state_dict``/``load_state_dict`` to resume).
         nozzles: Boom YAML (default: ``configs/nozzles.yaml``).
         run_name: Name of the run in the ledger (default: the source folder's name). Running again with the
@@ -167,7 +172,9 @@ def run_spray(
         camera: Calibration YAML or :class:`Camera` (default: the sequence's ``calib.yaml``).
         use_images: Give images to the tracker (image ego-motion) when the source has them.
         driver: Valve driver name (``simulated``, ``gpio``, ``serial``).
-        driver_options: Keyword arguments of the driver.
+        driver_options: Keyword arguments of the driver. The simulated driver's latencies default to the
+            boom's (valves that behave as configured); give ``open_latency_s``, ``close_latency_s``,
+            ``jitter_s`` to simulate others.
         after_commit: Called with each committed frame number (tests and live views).
         on_frame: A sink called after each frame's valve commands were sent (overlays, live views).
     """
@@ -184,6 +191,8 @@ def run_spray(
     opts = dict(driver_options or {})
     if driver == "simulated":
         opts.setdefault("nozzles", boom.indices)
+        opts.setdefault("open_latency_s", boom.valve_open_latency_s)
+        opts.setdefault("close_latency_s", boom.valve_close_latency_s)
     bank = SafeValveBank(create_driver(driver, **opts))
     name = run_name or src.resolve().name
 
@@ -320,6 +329,12 @@ def run_spray(
         ledger.finish_run(run_id)
         all_events = ledger.valve_events(run_id)
         _write_events_csv(out / "valve_events.csv", all_events)
+        switches = getattr(bank.driver, "switches", None)
+        actual = out / ACTUAL_EVENTS_FILE
+        if switches is not None and resumed_from is None:
+            _write_events_csv(actual, _actual_events(switches, all_events, boom))
+        else:  # only a driver that saw the whole run knows when its valves switched
+            actual.unlink(missing_ok=True)
         save_boom(boom, out / "nozzles.yaml")
         treatments = ledger.treatments(run_id=run_id)
         result = SprayResult(run_id, name, resumed_from, frames, claimed, sprayed, events_n, out, faults, rejected)
@@ -329,14 +344,21 @@ def run_spray(
             "treatments": len(treatments),
             "by_status": {s: sum(t.status == s for t in treatments) for s in ("planned", "sprayed", "failed")},
             "valve_events": len(all_events), "faults": faults, "rejected_claims": rejected,
+            "valve_actual": actual.name if actual.is_file() else None,
         })
     bank.close()
     return result
 
 
-def evaluate_spray_run(seq_dir: str | Path, events_csv: str | Path, nozzles: str | Path | None = None) -> Any:
-    """Score a spray run on a simulated sequence (true poses and plants; eligibility from the camera view)."""
-    from rowsight.eval.spray import evaluate_spray
+def evaluate_spray_run(seq_dir: str | Path, events_csv: str | Path, nozzles: str | Path | None = None,
+                       valve_times: str = "auto") -> Any:
+    """Score a spray run on a simulated sequence (true poses and plants; eligibility from the camera view).
+
+    *valve_times* (``auto``, ``actual``, ``intended``) picks the valve times scored
+    (:func:`rowsight.eval.spray.valve_events_file`): ``auto`` scores ``valve_actual.csv`` beside
+    *events_csv* when the run wrote it; the result's ``valve_times`` says which.
+    """
+    from rowsight.eval.spray import evaluate_spray, valve_events_file
     from rowsight.io.calibration import load_camera
 
     seq = Path(seq_dir)
@@ -346,7 +368,8 @@ def evaluate_spray_run(seq_dir: str | Path, events_csv: str | Path, nozzles: str
         fp = load_camera(calib).footprint_robot_m()
         kw["camera_footprint_m"] = (float(np.nanmin(fp[:, 0])), float(np.nanmax(fp[:, 0])),
                                     float(np.nanmin(fp[:, 1])), float(np.nanmax(fp[:, 1])))
-    return evaluate_spray(seq / "poses.csv", seq / "plants.csv", events_csv, nozzles, **kw)
+    path, which = valve_events_file(events_csv, valve_times)
+    return evaluate_spray(seq / "poses.csv", seq / "plants.csv", path, nozzles, valve_times=which, **kw)
 
 
 def evaluate_baseline_run(seq_dir: str | Path, nozzles: str | Path | Boom | None = None) -> Any:
@@ -452,6 +475,28 @@ def _plant_xy(plants: list[PlantRecord], pid: int) -> tuple[float, float] | None
         if p.plant_id == pid:
             return (p.x_field_m, p.y_field_m)
     return None
+
+
+def _actual_events(switches: list[Any], events: list[ValveEvent], boom: Boom) -> list[ValveEvent]:
+    """The simulated driver's switches (``ValveSwitch``) as events at the times the valves really switched,
+    with the frame and plant of the committed event each carried out (matched by nozzle, action and command
+    time); a close sent to every valve (end of run, fault) takes the plant of the nozzle's pulse and the last
+    frame."""
+    last_frame = max((e.frame for e in events), default=0)
+    by_kind: dict[tuple[int, str], list[ValveEvent]] = {}
+    for e in events:
+        by_kind.setdefault((e.nozzle, e.action), []).append(e)
+    pulse: dict[int, int] = {}
+    out = []
+    for sw in switches:
+        action = "open" if sw.open else "close"
+        planned = sw.command_t_s + boom.latency_s(sw.open)
+        same = [e for e in by_kind.get((sw.nozzle, action), []) if abs(e.t_s - planned) < 1e-6]
+        frame, pid = (same[0].frame, same[0].plant_id) if same else (last_frame, pulse.get(sw.nozzle, -1))
+        if sw.open:
+            pulse[sw.nozzle] = pid
+        out.append(ValveEvent(sw.t_s, frame, sw.nozzle, pid, action))
+    return sorted(out, key=lambda e: (e.t_s, e.nozzle))
 
 
 def _write_events_csv(path: Path, events: list[ValveEvent]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,12 +16,15 @@ from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
 from rowsight.core.frame import Odometry
 from rowsight.core.tracks import Tracks
-from rowsight.detect.base import Detector, create_detector
+from rowsight.detect.base import DETECTORS, Detector, create_detector, load_builtin_detectors
 from rowsight.io.calibration import load_camera
 from rowsight.io.mot import MotRecords, read_mot, read_seqinfo, write_mot
 from rowsight.io.odometry import OdometryTrack, read_odometry_csv
 from rowsight.io.sources import open_source
 from rowsight.track.base import Tracker, create_tracker
+
+#: The detector ``rowsight track`` runs when there is no detection file (the spray app's, too).
+DEFAULT_DETECTOR = "crops"
 
 
 @dataclass
@@ -60,6 +64,7 @@ class _TrackRows:
         self.ids: list[NDArray[np.int64]] = []
         self.boxes: list[NDArray[np.float64]] = []
         self.scores: list[NDArray[np.float64]] = []
+        self.visibility: list[NDArray[np.float64]] = []
         self.count = 0
 
     def add(self, frame: int, t: Tracks) -> None:
@@ -69,12 +74,14 @@ class _TrackRows:
             self.ids.append(t.ids)
             self.boxes.append(t.xyxy)
             self.scores.append(t.scores)
+            vis = t.data.get("visibility")
+            self.visibility.append(np.full(len(t), -1.0) if vis is None else np.asarray(vis, dtype=np.float64))
 
     def records(self) -> MotRecords:
         if not self.frames:
             return MotRecords.empty()
         return MotRecords(np.concatenate(self.frames), np.concatenate(self.ids), np.concatenate(self.boxes),
-                          np.concatenate(self.scores))
+                          np.concatenate(self.scores), visibility=np.concatenate(self.visibility))
 
 
 def find_camera(source: Path, camera: str | Path | None) -> Camera | None:
@@ -114,8 +121,9 @@ def run_track(
     odometry: str | Path | OdometryTrack | None = None,
     camera: str | Path | Camera | None = None,
     use_images: bool = True,
-    detector: Detector | None = None,
+    detector: str | Detector | None = None,
     progress: Progress = no_progress,
+    config: str | Path | None = None,
 ) -> TrackResult:
     """Track plants through a sequence and write the MOTChallenge tracker file *out*.
 
@@ -129,7 +137,10 @@ def run_track(
         odometry: Wheel odometry CSV (``frame,t_s,x_odom_m,y_odom_m,yaw_odom_rad[,speed_mps]``).
         camera: Calibration YAML or a :class:`Camera`; else the sequence's ``calib.yaml`` if present.
         use_images: Give images to the tracker (image ego-motion) when the source has them.
-        detector: Detector used when there is no detection file (default: ``vegetation``).
+        detector: Detector (a registered name or an instance) used when there is no detection file
+            (default: ``crops`` with the camera: the vegetation detector and the crop size prior).
+        config: A YAML file in the layout of ``configs/default.yaml`` configuring the tracker and the detector
+            named (only the keys it changes; unknown keys are refused).
     """
     src_path = Path(source)
     has_images = source_has_images(src_path)
@@ -144,8 +155,28 @@ def run_track(
     if src_path.is_dir() and (src_path / "seqinfo.ini").is_file():
         num_frames = read_seqinfo(src_path).seq_length
     det_rec = read_mot(det_file) if det_file is not None else None
-    trk = tracker if not isinstance(tracker, str) else create_tracker(tracker, camera=cam)
-    det = None if det_rec is not None else (detector or create_detector("vegetation"))
+    if not isinstance(tracker, str):
+        trk = tracker
+    elif config is not None:
+        from rowsight.apps.settings import build_component
+
+        trk = build_component("tracker", tracker, config, camera=cam)
+    else:
+        trk = create_tracker(tracker, camera=cam)
+    if det_rec is not None:
+        det = None
+    elif detector is None or isinstance(detector, str):
+        name = detector or DEFAULT_DETECTOR
+        load_builtin_detectors()
+        kw = {"camera": cam} if "camera" in inspect.signature(DETECTORS.get(name)).parameters else {}
+        if config is None:
+            det = create_detector(name, **kw)
+        else:
+            from rowsight.apps.settings import build_component
+
+            det = build_component("detector", name, config, **kw)
+    else:
+        det = detector
 
     out_rows = _TrackRows()
     skipped: dict[str, int] = {}

@@ -58,15 +58,36 @@ def simulate_topdown(
     scenario: Annotated[str, typer.Option(help="straight, back-and-forth, stop-and-go or leave-reenter.")] = "straight",
     seed: Annotated[int, typer.Option(help="Random seed; the same seed gives the same sequence.")] = 0,
     frames: Annotated[int | None, typer.Option(help="Number of frames (default: the scenario's length).")] = None,
-    crop: Annotated[str, typer.Option(help="Crop kind: lettuce or cabbage.")] = "lettuce",
+    crop: Annotated[str | None, typer.Option(help="Crop kind: lettuce, cabbage, oakleaf, endive or spinach "
+                                                  "(default: the config's, else lettuce; overrides --look).")] = None,
     config: Annotated[Path | None, typer.Option(help="YAML file with TopDownSimConfig keys.")] = None,
+    look: Annotated[str, typer.Option(help="default: the config's look (LettuceMOT-like); random: a whole field "
+                                           "look drawn from --look-seed (crop species, leaf colour and form, "
+                                           "growth stage, soil, 640x480-1920x1080 portrait or landscape, camera "
+                                           "height 0.8-2 m, 2-4 rows, weeds, residue, light).")] = "default",
+    look_seed: Annotated[int | None, typer.Option(help="Seed of the random look (implies --look random; "
+                                                       "default: --seed). The same look seed is the same field "
+                                                       "look whatever --seed and --scenario.")] = None,
+    min_visibility: Annotated[float, typer.Option(help="Leave crops less visible than this fraction out of "
+                                                       "gt/gt.txt (0.3: MOTChallenge style; 0: every crop in "
+                                                       "view). Column 9 keeps the visible fraction.")] = 0.0,
 ) -> None:
-    """Render a top-down field sequence with ground truth (img1/, gt/gt.txt, seqinfo.ini, poses.csv, ...)."""
-    from rowsight.apps.simulate import simulate_topdown_sequence
+    """Render a top-down field sequence with ground truth (img1/, gt/gt.txt, seqinfo.ini, poses.csv, ...).
 
+    Example: rowsight simulate topdown --scenario back-and-forth --seed 3 --look random --look-seed 12
+    --min-visibility 0.3 --out runs/bf3-look12
+    """
+    from rowsight.apps.simulate import simulate_topdown_sequence
+    from rowsight.core.errors import InputError
+
+    if look not in ("default", "random"):
+        raise InputError("--look", "default or random", repr(look))
+    if look == "random" and look_seed is None:
+        look_seed = seed
     with progress_bar("simulating") as progress:
         summary = simulate_topdown_sequence(out, scenario=scenario, seed=seed, frames=frames, crop=crop,
-                                            config_path=config, progress=progress)
+                                            config_path=config, progress=progress, look_seed=look_seed,
+                                            min_visibility=min_visibility)
     _echo(summary)
 
 
@@ -97,18 +118,22 @@ def track(
     out: Annotated[Path, typer.Option("--out", help="Output tracker file (MOTChallenge).")],
     tracker: Annotated[str, typer.Option(help="Tracker: fieldmap (default), lettucetrack or sort.")] = "fieldmap",
     detections: Annotated[Path | None, typer.Option(help="MOTChallenge detection file (else det/det.txt, "
-                                                          "else the vegetation detector).")] = None,
+                                                          "else --detector on the images).")] = None,
     odometry: Annotated[Path | None, typer.Option(help="Wheel odometry CSV (frame,t_s,x_odom_m,y_odom_m,"
                                                        "yaw_odom_rad).")] = None,
     camera: Annotated[Path | None, typer.Option(help="Calibration YAML (OpenCV or ROS) with T_robot_camera.")] = None,
     no_images: Annotated[bool, typer.Option("--no-images", help="Ignore images: track on detections alone.")] = False,
+    detector: Annotated[str, typer.Option(help="Detector when there is no detection file: crops (vegetation "
+                                               "+ crop size prior, default) or vegetation (every plant).")] = "crops",
+    config: Annotated[Path | None, typer.Option(help="YAML in the layout of configs/default.yaml (tracker and "
+                                                     "detector keys to change).")] = None,
 ) -> None:
-    """Give every plant one id; write frame,id,left,top,width,height,score,-1,-1,-1 rows."""
+    """Give every plant one id; write frame,id,left,top,width,height,score,-1,visibility,-1 rows."""
     from rowsight.apps.track import run_track
 
     with progress_bar("tracking") as progress:
         res = run_track(source, out, tracker=tracker, detections=detections, odometry=odometry, camera=camera,
-                        use_images=not no_images, progress=progress)
+                        use_images=not no_images, detector=detector, progress=progress, config=config)
     mode = "images + detections" if res.used_images else "detections only"
     _echo(f"{res.frames} frames ({mode}), {res.ids} plant ids, {res.rows} rows → {res.out_path}")
 
@@ -200,17 +225,22 @@ def eval_spray(
     events: Annotated[Path, typer.Option("--events", help="valve_events.csv (nozzles.yaml beside it).")],
     nozzles: Annotated[Path | None, typer.Option(help="Boom YAML (default: nozzles.yaml beside the events).")] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the evaluation as JSON.")] = None,
+    valve_times: Annotated[str, typer.Option(help="auto: the valves' actual switching times (valve_actual.csv "
+                                                  "beside the events) when present, else the planner's; "
+                                                  "actual; intended.")] = "auto",
 ) -> None:
     """Per plant: sprayed area fraction and sprays; double sprays, sprays on bare soil, chemical use."""
     from rowsight.apps.common import write_json
     from rowsight.apps.spray import evaluate_spray_run
 
-    ev = evaluate_spray_run(gt, events, nozzles)
+    ev = evaluate_spray_run(gt, events, nozzles, valve_times=valve_times)
+    _echo("valve times: " + ("actual (valve_actual.csv: when the valves really switched)" if ev.valve_times == "actual"
+                             else "intended (the planner's ground times in valve_events.csv)"))
     _echo(f"crops {ev.crops}, eligible (passed under the boom after being seen) {ev.eligible}")
     _echo(f"coverage ≥ 95 %: {ev.covered_95} of {ev.eligible} ({100 * ev.covered_95_fraction:.1f} %), "
           f"mean coverage {100 * ev.mean_coverage:.1f} %")
-    _echo(f"double-sprayed plants: {ev.double_sprayed}; sprays missing every plant: {ev.sprays_missing} "
-          f"of {ev.sprays}")
+    _echo(f"double-sprayed plants: {ev.double_sprayed} (sprayed in two or more passes: "
+          f"{ev.sprayed_in_several_passes}); sprays missing every plant: {ev.sprays_missing} of {ev.sprays}")
     _echo(f"chemical: {ev.chemical_ml:.1f} ml, {100 * ev.chemical_vs_blanket:.1f} % of blanket spraying "
           f"({ev.blanket_ml:.1f} ml)")
     if json_out is not None:

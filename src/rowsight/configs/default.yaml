@@ -17,13 +17,14 @@ detector:
     illuminance_lux: null
     speck_area_px: 32.0
     open_kernel_px: 3
-    close_kernel_px: 10
+    close_kernel_px: 5
     min_area_px: 64.0
     max_area_px: null
     merge_distance_frac: 0.05
     merge_max_distance_px: null
     merge_area_ratio: 0.1
     scale: 0.5
+    box_threshold: otsu
     return_masks: false
   crops:
     vegetation:
@@ -40,40 +41,53 @@ detector:
       illuminance_lux: null
       speck_area_px: 32.0
       open_kernel_px: 3
-      close_kernel_px: 10
+      close_kernel_px: 5
       min_area_px: 64.0
       max_area_px: null
       merge_distance_frac: 0.05
       merge_max_distance_px: null
       merge_area_ratio: 0.1
       scale: 0.5
+      box_threshold: otsu
       return_masks: false
-    min_crop_diameter_m: 0.06
+    min_crop_diameter_m: 0.03
+    relative_min: 0.55
     max_crop_diameter_m: null
 tracker:
   fieldmap:
-    use_images: true
-    frame_rate_hz: 30.0
-    gate_m: 0.05
-    max_gate_m: 0.12
-    min_hits: 2
-    max_tentative_misses: 3
-    min_separation_m: 0.07
-    position_window: 40
-    refine_boxes: true
-    offset_smoothing: 0.25
-    size_smoothing: 0.1
-    border_blend: 1.0
-    fill_missing: true
-    max_fill_frames: 8
-    min_detection_ratio: 0.6
-    border_margin_px: 8.0
-    relocalize_sigma_m: 0.06
-    relocalize_tol_m: 0.02
-    global_search_sigma_m: 0.3
-    lost_patience_frames: 45
-    vo_weight: 0.7
-    max_accel_mps2: 3.0
+    motion:
+      use_images: true
+      frame_rate_hz: 30.0
+      vo_weight: 0.7
+      max_speed_mps: 3.0
+      max_accel_mps2: 3.0
+      max_yaw_rate_rad_s: 1.5
+    association:
+      gate_m: 0.05
+      max_gate_m: 0.12
+      gate_spacing_fraction: 0.35
+      border_margin_px: 8.0
+      position_window: 40
+      coarse_sigma_m: 0.03
+      relocalize_sigma_m: 0.06
+      relocalize_tol_m: 0.02
+      global_search_sigma_m: 0.3
+      min_inlier_fraction: 0.5
+    lifecycle:
+      min_hits: 2
+      max_tentative_misses: 3
+      min_separation_m: 0.07
+      fragment_overlap: 0.5
+      lost_patience_frames: 45
+    report:
+      refine_boxes: true
+      offset_smoothing: 0.25
+      size_smoothing: 0.1
+      border_blend: 1.0
+      fill_missing: true
+      max_fill_frames: 8
+      min_detection_ratio: 0.6
+      min_visibility: 0.25
   sort:
     max_age: 1
     min_hits: 3
@@ -109,6 +123,12 @@ simulator:
     crop: lettuce
     growth_stage: 3.0
     growth_variation: 0.4
+    plant_size_scale: 1.0
+    leaf_count_scale: 1.0
+    leaf_width_scale: 1.0
+    leaf_hue_shift_deg: 0.0
+    leaf_saturation_scale: 1.0
+    leaf_value_scale: 1.0
     rows_per_bed: 2
     beds: 1
     row_spacing_m: 0.3
@@ -118,6 +138,16 @@ simulator:
     missing_rate: 0.05
     weed_density_per_m2: 5.0
     residue_density_per_m2: 0.0
+    soil_dry_bgr: null
+    soil_moist_bgr: null
+    soil_moisture: null
+    soil_clod_size_m: null
+    soil_clod_relief: null
+    soil_grain: null
+    stone_density_per_m2: null
+    stone_size_scale: 1.0
+    soil_ridges: 0.0
+    sun_azimuth_rad: null
     illumination_variation: 0.12
     shadow_strength: 0.45
     robot_shadow: true
@@ -127,6 +157,8 @@ simulator:
     vignetting: 0.15
     exposure_time_s: 0.005
     noise_sigma: 2.0
+    plant_shadow_strength: 0.35
+    white_balance_spread: 0.025
     odometry_scale_error: 0.01
     odometry_distance_noise: 0.02
     odometry_yaw_noise_rad_per_sqrt_m: 0.005
@@ -153,6 +185,9 @@ driver:
     fault_probability: 0.0
     timeout_probability: 0.0
     seed: 0
+    open_latency_s: 0.0
+    close_latency_s: 0.0
+    jitter_s: 0.0
   gpio:
     pins: null
     active_high: true

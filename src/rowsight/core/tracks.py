@@ -50,9 +50,12 @@ class Tracks:
                else np.array(self.det_index, dtype=np.int64).reshape(-1))
         xy = (np.full((n, 2), np.nan) if self.xy_field_m is None
               else np.array(self.xy_field_m, dtype=np.float64).reshape(-1, 2))
-        if len(scores) != n or len(det) != n or len(xy) != n:
-            bad = next(k for k, v in (("scores", scores), ("det_index", det), ("xy_field_m", xy)) if len(v) != n)
-            raise InputError(None, f"Tracks.{bad} of length {n}", f"length {len((scores, det, xy)[0])}")
+        for name, arr in (("scores", scores), ("det_index", det), ("xy_field_m", xy)):
+            if len(arr) != n:
+                raise InputError(None, f"Tracks.{name} of length {n}", f"length {len(arr)}")
+        if n and det.min() < -1:
+            raise InputError(None, "Tracks.det_index of -1 (predicted) or a detection index >= 0",
+                             f"{int(det.min())}")
         data: dict[str, NDArray[Any]] = {}
         for key, value in self.data.items():
             arr = np.array(value)

@@ -25,9 +25,13 @@ class Detector(Protocol):
 DETECTORS: Registry[Detector] = Registry("detector")
 
 
-def create_detector(name: str = "vegetation", **kwargs: Any) -> Detector:
-    """Build a registered detector by name (importing the built-in ones first)."""
+def load_builtin_detectors() -> None:
+    """Import the built-in detectors, which registers them."""
     import rowsight.detect.crops
     import rowsight.detect.vegetation  # noqa: F401  (registers "vegetation")
 
+
+def create_detector(name: str = "vegetation", **kwargs: Any) -> Detector:
+    """Build a registered detector by name (importing the built-in ones first)."""
+    load_builtin_detectors()
     return DETECTORS.create(name, **kwargs)

@@ -21,7 +21,8 @@ class CropDetectorConfig:
     """Parameters of :class:`CropDetector` (mirrors its constructor, ``camera`` aside)."""
 
     vegetation: VegetationDetectorConfig = field(default_factory=VegetationDetectorConfig)
-    min_crop_diameter_m: float = 0.06
+    min_crop_diameter_m: float = 0.03
+    relative_min: float = 0.55
     max_crop_diameter_m: float | None = None
 
 
@@ -33,15 +34,18 @@ class CropDetector:
         camera: For the size prior's metres per pixel (``None``: the default downward camera).
         vegetation: Configuration of the vegetation detector.
         min_crop_diameter_m: Smallest crop (equivalent diameter on the ground); smaller blobs are weeds.
+        relative_min: Smallest crop as a fraction of the frame's typical crop diameter (see
+            :class:`~rowsight.detect.crop_filter.SizePrior`); 0 keeps only the absolute rule.
         max_crop_diameter_m: Largest crop (``None``: no limit).
     """
 
     def __init__(self, camera: Camera | None = None,
                  vegetation: VegetationDetectorConfig = VegetationDetectorConfig(),
-                 min_crop_diameter_m: float = 0.06, max_crop_diameter_m: float | None = None) -> None:
+                 min_crop_diameter_m: float = 0.03, relative_min: float = 0.55,
+                 max_crop_diameter_m: float | None = None) -> None:
         self.vegetation = VegetationDetector(**{f.name: getattr(vegetation, f.name)
                                                 for f in dataclasses.fields(vegetation)})
-        self.prior = SizePrior(camera, min_crop_diameter_m, max_crop_diameter_m)
+        self.prior = SizePrior(camera, min_crop_diameter_m, relative_min, max_crop_diameter_m)
 
     def segment(self, image_bgr: NDArray[np.uint8], nir: NDArray[np.generic] | None = None) -> NDArray[np.bool_]:
         """The vegetation mask (crops and weeds), as :meth:`VegetationDetector.segment`."""

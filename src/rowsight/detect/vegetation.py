@@ -27,8 +27,13 @@ pixels in the frame (an average plant scores 0.5, a faint one near 0, a vivid on
 misses leaf edges, while minimum-error thresholding fits the unequal class sizes and spreads (0.940);
 a ~1 px blur and the speck filter add the rest (0.9415 at ``scale=0.5``, 0.9435 at 1.0). The chromatic
 ExG amplifies noise on dark soil (0.81 with the same pipeline), so the un-normalised ``exg_rgb`` is the
-default. Nothing is fitted to CWFID: tuning blur, speck area and threshold method on half of the images
-gains ≤ 0.004 IoU on the other half. Merging is conservative (fragments at most a tenth of the plant,
+default. These defaults were chosen on all 40 CWFID images; the evidence that they do not lean on them is
+the split check: tuning blur, speck area and threshold method on half of the images gains ≤ 0.004 IoU on the
+other half. Boxes, unlike masks, are placed at Otsu's level (``box_threshold``): on the randomised simulator
+looks the minimum-error region's box reaches mean IoU 0.90 with its plant, the Otsu-level extent 0.95
+(naive ExG + Otsu at full resolution: 0.956); on Skopje's true-RGB images Otsu's mask is also the closer one
+(vegetation IoU 0.888 against 0.875), on CWFID's false-colour ones the minimum-error mask (0.94 against 0.88).
+Merging is conservative (fragments at most a tenth of the plant,
 touching or within 5 % of its size) because in dense weedy rows the nearest fragment is often another
 plant.
 """
@@ -37,10 +42,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 
 from rowsight.core.boxes import touches_border
 from rowsight.core.detections import Detections
@@ -68,6 +75,7 @@ from rowsight.vision.threshold import (
 )
 
 Pair = tuple[float, float]
+BoxThreshold = Literal["mask", "otsu"]
 
 
 @dataclass(frozen=True)
@@ -87,13 +95,14 @@ class VegetationDetectorConfig:
     illuminance_lux: float | None = None
     speck_area_px: float = 32.0
     open_kernel_px: int = 3
-    close_kernel_px: int = 10
+    close_kernel_px: int = 5
     min_area_px: float = 64.0
     max_area_px: float | None = None
     merge_distance_frac: float = 0.05
     merge_max_distance_px: float | None = None
     merge_area_ratio: float = 0.1
     scale: float = 0.5
+    box_threshold: BoxThreshold = "otsu"
     return_masks: bool = False
 
 
@@ -133,8 +142,10 @@ class VegetationDetector:
             :meth:`segment`'s mask and ignored before merging. Raising it cleans more but loses seedlings.
         open_kernel_px: Opening disk diameter (full-res px; paper 002: 3). Larger removes thicker
             noise and thin leaves; 1 disables.
-        close_kernel_px: Closing disk diameter (full-res px; paper 002: 10). Larger joins leaves further
-            apart into one region (and, too large, neighbouring plants); 1 disables.
+        close_kernel_px: Closing disk diameter (full-res px; paper 002: 10, which joins touching plants
+            whenever the ground sampling distance is coarser than paper 002's). Larger joins leaves further
+            apart into one region (and neighbouring plants); 1 disables. Fragments of one plant are joined
+            by the merging step instead.
         min_area_px: Plants (after merging) under this many full-res px² are dropped. Raising it drops
             small weeds.
         max_area_px: Plants over this many full-res px² are dropped (``None``: no limit).
@@ -146,6 +157,11 @@ class VegetationDetector:
             in ``(0, 1]``. Lowering it keeps similar-sized neighbours apart.
         scale: Working resolution as a fraction of the frame's, in ``(0, 1]``. Lower is faster (about
             ``scale²``) and coarser; 0.5 loses almost no accuracy on 1 Mpx images.
+        box_threshold: Which pixels of a plant span its box. ``"mask"``: every pixel of its region.
+            ``"otsu"`` (default): only those greener than Otsu's level of the frame (when that is above
+            the mask's level) — the region is found with the sensitive mask threshold, but its box leaves
+            out the pale halo of mixed leaf-edge and shadow pixels that threshold admits (tighter boxes;
+            the region, its area and its mask are unchanged). A region with no such pixel keeps its box.
         return_masks: Attach ``(N, H, W)`` instance masks (full resolution) to the detections.
 
     Raises:
@@ -167,13 +183,14 @@ class VegetationDetector:
         illuminance_lux: float | None = None,
         speck_area_px: float = 32.0,
         open_kernel_px: int = 3,
-        close_kernel_px: int = 10,
+        close_kernel_px: int = 5,
         min_area_px: float = 64.0,
         max_area_px: float | None = None,
         merge_distance_frac: float = 0.05,
         merge_max_distance_px: float | None = None,
         merge_area_ratio: float = 0.1,
         scale: float = 0.5,
+        box_threshold: BoxThreshold = "otsu",
         return_masks: bool = False,
     ) -> None:
         self.spec = index_spec(index)
@@ -215,6 +232,9 @@ class VegetationDetector:
         self.min_area_px = float(min_area_px)
         self.max_area_px = None if max_area_px is None else float(max_area_px)
         self.scale = float(scale)
+        if box_threshold not in ("mask", "otsu"):
+            raise ConfigError(f"box_threshold must be 'mask' or 'otsu', got {box_threshold!r}")
+        self.box_threshold = box_threshold
         self.return_masks = bool(return_masks)
 
     # ------------------------------------------------------------------------------------ internals
@@ -318,7 +338,36 @@ class VegetationDetector:
         else:
             g, level = self._greenness(small, nir_s)
             veg = apply_level(g, level)
-        return self._plants(veg, g, level, image.shape[:2])
+        det = self._plants(veg, g, level, image.shape[:2])
+        if self.box_threshold == "otsu" and self.scale < 1.0 and len(det) and self.spec.bgr_weights is not None:
+            hi_level = auto_level(g, "otsu")
+            if hi_level > level:
+                det = self._refine_full_res(det, image, hi_level)
+        return det
+
+    def _refine_full_res(self, det: Detections, image: NDArray[np.uint8], hi_level: float) -> Detections:
+        """Box edges placed at full resolution: within a working-resolution pixel of each box edge, the extent
+        of the pixels greener than *hi_level* (the working resolution quantises boxes by ``1 / scale`` px)."""
+        h, w = image.shape[:2]
+        pad = math.ceil(1.0 / self.scale) + 1
+        boxes = det.xyxy.copy()
+        for k, (x0, y0, x1, y1) in enumerate(det.xyxy.tolist()):
+            c0, r0 = max(int(x0) - pad, 0), max(int(y0) - pad, 0)
+            c1, r1 = min(math.ceil(x1) + pad, w), min(math.ceil(y1) + pad, h)
+            crop = index_u8(self.index, image[r0:r1, c0:c1])
+            if self.blur_sigma_px >= 0.3:
+                crop = cv2.GaussianBlur(crop, (3, 3), 0)  # pixel noise only (a full sigma costs 2× the crop)
+            _, hi = cv2.threshold(crop, math.floor(hi_level), 255, cv2.THRESH_BINARY)
+            bx, by, bw, bh = cv2.boundingRect(hi)
+            if bw == 0 or bh == 0:
+                continue
+            nb = (c0 + bx, r0 + by, c0 + bx + bw, r0 + by + bh)
+            # only the edges move (by at most the padding): a neighbour's leaves in the margin cannot grow it
+            boxes[k] = np.clip(nb, [x0 - pad, y0 - pad, x0, y0], [x1, y1, x1 + pad, y1 + pad])
+        boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, w)
+        boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, h)
+        return Detections(boxes, det.scores, det.class_ids, det.masks, det.centroids, det.areas,
+                          {**det.data, "clipped": touches_border(boxes, w, h)})
 
     def detect_mask(self, vegetation: NDArray[np.generic]) -> Detections:
         """Plants of a given full-resolution vegetation mask (e.g. from another segmenter).
@@ -338,6 +387,25 @@ class VegetationDetector:
             size = (max(1, round(w * self.scale)), max(1, round(h * self.scale)))
             veg = cv2.resize(veg.view(np.uint8) * np.uint8(255), size, interpolation=cv2.INTER_AREA) > 127
         return self._plants(veg, None, 0.0, (h, w))
+
+    def _box_extents(self, comps: Any, idx: NDArray[np.int64], g: NDArray[np.uint8] | None,
+                     level: float) -> NDArray[np.float64]:
+        """``(len(idx), 4)`` working-resolution boxes of components *idx*: their full extent, or (``box_threshold
+        "otsu"``) the extent of their pixels above Otsu's level."""
+        cb = comps.xyxy[idx]
+        if self.box_threshold == "mask" or g is None:
+            return cb
+        hi_level = auto_level(g, "otsu")
+        if hi_level <= level:
+            return cb
+        core = np.where(apply_level(g, hi_level), comps.labels, 0)
+        slices = ndimage.find_objects(core, max_label=len(comps))
+        out = cb.copy()
+        for k, j in enumerate(idx.tolist()):
+            sl = slices[j]
+            if sl is not None:
+                out[k] = (sl[1].start, sl[0].start, sl[1].stop, sl[0].stop)
+        return out
 
     def _plants(
         self,
@@ -380,7 +448,7 @@ class VegetationDetector:
         boxes = np.empty((k, 4))
         boxes[:, :2] = np.inf
         boxes[:, 2:] = -np.inf
-        cb = comps.xyxy[idx]
+        cb = self._box_extents(comps, idx, g, level)
         for j, red in ((0, np.minimum), (1, np.minimum), (2, np.maximum), (3, np.maximum)):
             red.at(boxes[:, j], groups, cb[:, j])
         boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]] * sx, 0, w)

@@ -54,6 +54,18 @@ _PLANT_CLASSES = (1, -1)
 _METRIC_CONFIG = {"THRESHOLD": 0.5, "PRINT_CONFIG": False}
 
 
+#: MOTChallenge-style ground truth leaves out objects less visible than this (fraction of the box in view).
+MOT_MIN_VISIBILITY = 0.3
+
+
+def visible_ground_truth(gt: MotRecords, min_visibility: float = MOT_MIN_VISIBILITY) -> MotRecords:
+    """*gt* without the rows whose visibility (9th column) is known and below *min_visibility*.
+
+    Rows with no visibility (``-1``, as in LettuceMOT's ``gt.txt``) are kept: nothing says they are cut.
+    """
+    return gt.select((gt.visibility < 0) | (gt.visibility >= min_visibility))
+
+
 @dataclass(frozen=True)
 class MotMetrics:
     """Tracking scores of one sequence, or of several combined.

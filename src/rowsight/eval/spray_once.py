@@ -2,10 +2,10 @@
 
 A sprayer treats a plant once per tracker id it sees on it (the LettuceTrack paper): a plant that
 leaves the image and comes back under a new id is sprayed twice, one id that jumps from plant to plant
-leaves the second plant unsprayed. HOTA and IDF1 fold these failures into one score; this module counts
-them per plant.
+leaves the second plant unsprayed (the ledger already holds that id as treated). HOTA and IDF1 fold these
+failures into one score; this module counts them per plant.
 
-Matching rule (one frame at a time, independent of ids and of every other frame):
+Rules (the matching, steps 1–2, is one frame at a time, independent of ids and of every other frame):
 
 1. IoU between every ground-truth box and every tracker box of the frame (``rowsight.core.boxes.box_iou``).
 2. Pairs with ``IoU < iou_threshold`` are forbidden; among the rest the Hungarian algorithm
@@ -13,6 +13,13 @@ Matching rule (one frame at a time, independent of ids and of every other frame)
    picks the one-to-one assignment with the most pairs and, among those, the largest total IoU. With the
    default 0.5 this is the gate TrackEval's CLEAR metrics and MOTChallenge preprocessing use.
 3. A tracker id *covers* a plant when it was matched to it in at least ``min_frames`` frames.
+4. A *merged* id covers two or more plants. The sprayer treats each id once, so a merged id treats only
+   the **first** plant it covered: the one it was first matched to (earliest frame; ties to the lowest
+   plant id); the ledger marks the others as already treated and they get nothing from it. The ids that
+   *treat* a plant are its covering ids less the merged ids that went to another plant first.
+5. Counts come from the treating ids: one → ``sprayed_once``, two or more → ``sprayed_multiple``, none →
+   ``missed``. A tracker that gives every one of N plants the same id scores 1 sprayed once and N − 1
+   missed (``lost_to_merged_ids``: missed plants that a merged id covered).
 
 Rows with a negative id (detections, not tracks) are ignored on both sides. Repeated ``(frame, id)`` rows
 do not change the result: a repeated ground-truth row can only add an unmatched box, a repeated tracker row
@@ -41,16 +48,19 @@ class SprayOnceCounts:
 
     Attributes:
         plants: Ground-truth plants (distinct ids ≥ 0).
-        sprayed_once: Plants covered by exactly one tracker id (treated exactly once).
-        sprayed_multiple: Plants covered by two or more tracker ids (treated again).
-        duplicates: Extra treatments: the sum over plants of ``max(ids - 1, 0)``.
-        missed: Plants covered by no tracker id (never treated).
+        sprayed_once: Plants treated by exactly one tracker id (treated exactly once).
+        sprayed_multiple: Plants treated by two or more tracker ids (treated again).
+        duplicates: Extra treatments: the sum over plants of ``max(treating ids - 1, 0)``.
+        missed: Plants no tracker id treats (never treated): covered by none, or only by merged ids that
+            treated another plant first.
         merged_ids: Tracker ids covering two or more different plants (one id, several plants: the
             ledger marks the later plants as already treated).
-        ids_per_plant: Ground-truth id → sorted tracker ids covering it (``[]`` when missed). Empty in a
-            combination of several sequences, where plant ids are not unique.
+        lost_to_merged_ids: The missed plants that some merged id covered (missed because of a merge).
+        ids_per_plant: Ground-truth id → sorted tracker ids covering it, merged ones included (``[]`` when
+            none). Empty in a combination of several sequences, where plant ids are not unique.
         plants_per_merged_id: Tracker id → sorted ground-truth ids, for the merged ids only. Empty in a
             combination of several sequences.
+        first_plant_per_merged_id: Merged tracker id → the one plant it treats. Empty in a combination.
     """
 
     plants: int
@@ -59,8 +69,10 @@ class SprayOnceCounts:
     duplicates: int
     missed: int
     merged_ids: int
+    lost_to_merged_ids: int = 0
     ids_per_plant: dict[int, list[int]] = field(default_factory=dict)
     plants_per_merged_id: dict[int, list[int]] = field(default_factory=dict)
+    first_plant_per_merged_id: dict[int, int] = field(default_factory=dict)
 
     @property
     def sprayed_once_rate(self) -> float:
@@ -76,8 +88,10 @@ class SprayOnceCounts:
             "duplicates": self.duplicates,
             "missed": self.missed,
             "merged_ids": self.merged_ids,
+            "lost_to_merged_ids": self.lost_to_merged_ids,
             "ids_per_plant": {k: list(v) for k, v in self.ids_per_plant.items()},
             "plants_per_merged_id": {k: list(v) for k, v in self.plants_per_merged_id.items()},
+            "first_plant_per_merged_id": dict(self.first_plant_per_merged_id),
         }
 
     @staticmethod
@@ -91,6 +105,7 @@ class SprayOnceCounts:
             duplicates=sum(p.duplicates for p in items),
             missed=sum(p.missed for p in items),
             merged_ids=sum(p.merged_ids for p in items),
+            lost_to_merged_ids=sum(p.lost_to_merged_ids for p in items),
         )
 
 
@@ -154,17 +169,20 @@ def spray_once_counts(
             matched.append(np.column_stack([np.full(len(r), frame), gt.ids[gi[r]], tracks.ids[ti[c]]]))
 
     ids_per_plant: dict[int, list[int]] = {int(p): [] for p in plant_ids}
-    plants_per_id: dict[int, list[int]] = {}
+    plants_per_id: dict[int, list[tuple[int, int]]] = {}  # track id → (first matched frame, plant id)
     if matched:
         triples = np.unique(np.concatenate(matched), axis=0)  # one count per frame for each pair
-        pairs, frames = np.unique(triples[:, 1:], axis=0, return_counts=True)
-        for (plant, track), n in zip(pairs.tolist(), frames.tolist(), strict=True):
+        pairs, first, frames = np.unique(triples[:, 1:], axis=0, return_index=True, return_counts=True)
+        for (plant, track), i, n in zip(pairs.tolist(), first.tolist(), frames.tolist(), strict=True):
             if n >= min_frames:
                 ids_per_plant[plant].append(track)
-                plants_per_id.setdefault(track, []).append(plant)
+                plants_per_id.setdefault(track, []).append((int(triples[i, 0]), plant))
 
-    n_ids = np.array([len(v) for v in ids_per_plant.values()], dtype=np.int64)
-    merged = {t: sorted(p) for t, p in sorted(plants_per_id.items()) if len(p) >= 2}
+    merged = {t: sorted(p for _, p in fp) for t, fp in sorted(plants_per_id.items()) if len(fp) >= 2}
+    first_plant = {t: min(plants_per_id[t])[1] for t in merged}
+    treating = {p: [t for t in ids if t not in merged or first_plant[t] == p] for p, ids in ids_per_plant.items()}
+    n_ids = np.array([len(v) for v in treating.values()], dtype=np.int64)
+    lost = sum(1 for p, ids in treating.items() if not ids and ids_per_plant[p])
     return SprayOnceCounts(
         plants=len(plant_ids),
         sprayed_once=int(np.sum(n_ids == 1)),
@@ -172,6 +190,8 @@ def spray_once_counts(
         duplicates=int(np.sum(np.maximum(n_ids - 1, 0))),
         missed=int(np.sum(n_ids == 0)),
         merged_ids=len(merged),
+        lost_to_merged_ids=lost,
         ids_per_plant={k: sorted(v) for k, v in ids_per_plant.items()},
         plants_per_merged_id=merged,
+        first_plant_per_merged_id=first_plant,
     )

@@ -327,7 +327,8 @@ def format_mot_rows(rec: MotRecords, kind: str = "tracks") -> str:
 
     Args:
         rec: The rows.
-        kind: ``"tracks"`` (``frame,id,box,score,-1,-1,-1``), ``"det"`` (id written as -1) or ``"gt"``
+        kind: ``"tracks"`` (``frame,id,box,score,-1,-1,-1``; the 9th column holds the visible fraction of
+            the plant's box, 0–1, when the rows carry one), ``"det"`` (id written as -1) or ``"gt"``
             (``frame,id,box,flag,class,visibility``: the score column is the MOTChallenge "consider"
             flag and is written as it is, class -1 becomes 1).
 
@@ -350,6 +351,10 @@ def format_mot_rows(rec: MotRecords, kind: str = "tracks") -> str:
         ids = np.full(n, -1) if kind == "det" else rec.ids[order]
         cols = [rec.frame[order], ids, *xywh[order].T, rec.scores[order]]
         row = "%d,%d,%.2f,%.2f,%.2f,%.2f,%.4f,-1,-1,-1\n"
+        vis = rec.visibility[order]
+        if kind == "tracks" and (vis >= 0).any():  # the visible fraction in the 9th column, as in ground truth
+            cols.append(np.round(vis, 3))
+            row = "%d,%d,%.2f,%.2f,%.2f,%.2f,%.4f,-1,%.3g,-1\n"
     # one C-level formatting pass over all values (a Python loop per row is ten times slower)
     flat = [v for r in zip(*(c.tolist() for c in cols), strict=True) for v in r]
     return (row * n) % tuple(flat)
@@ -401,4 +406,6 @@ def tracks_to_mot(tracks: Mapping[int, Tracks]) -> MotRecords:
         ids=np.concatenate([t.ids for t in parts]),
         xyxy=np.concatenate([t.xyxy for t in parts]),
         scores=np.concatenate([t.scores for t in parts]),
+        visibility=np.concatenate([np.asarray(t.data["visibility"], dtype=np.float64) if "visibility" in t.data
+                                   else np.full(len(t), -1.0) for t in parts]),
     )

@@ -25,6 +25,8 @@ from rowsight.core.frame import Odometry
 from rowsight.core.transforms import Pose2D
 from rowsight.track.registration import fit_rigid_2d
 
+_RANSAC_SEED = 0x5EED
+
 
 @dataclass(frozen=True)
 class EgoMotion:
@@ -139,7 +141,10 @@ class ImageEgoMotion:
         g0, g1 = g0[finite], g1[finite]
         if len(g0) < self.min_inliers:
             return EgoMotion.failed("corners do not see the ground", "image")
-        # a fixed ground point: g0 (prev robot frame) = T_prev_curr · g1 (curr robot frame)
+        # a fixed ground point: g0 (prev robot frame) = T_prev_curr · g1 (curr robot frame). RANSAC draws from
+        # OpenCV's process-wide generator: seed it, so a resumed process estimates exactly what an
+        # uninterrupted one would have
+        cv2.setRNGSeed(_RANSAC_SEED)
         M, inl = cv2.estimateAffinePartial2D(g1.astype(np.float64), g0.astype(np.float64), method=cv2.RANSAC,
                                              ransacReprojThreshold=self.ransac_threshold_m, maxIters=200,
                                              confidence=0.99, refineIters=5)

@@ -6,7 +6,8 @@ renders frames lazily (a pre-rendered, tiled ground mosaic warped through the ca
 photometric effects) and yields the :class:`~rowsight.core.frame.Frame` a real source would give, with
 ground truth on the side. :func:`write_sequence` writes a MOTChallenge folder.
 
-Modules: :mod:`~.config` (``TopDownSimConfig``), :mod:`~.simulator` (``TopDownSimulator``),
+Modules: :mod:`~.config` (``TopDownSimConfig``), :mod:`~.look` (``random_look``: a whole field look from a
+seed), :mod:`~.simulator` (``TopDownSimulator``),
 :mod:`~.run` (``SimRun``, ``SimFrame``, ``FrameTruth``), :mod:`~.field` (rows, plants, truth boxes),
 :mod:`~.plants` (leaf geometry and sprites), :mod:`~.texture` (soil), :mod:`~.noise` (seamless noise),
 :mod:`~.motion` (scenarios, driving, odometry), :mod:`~.mosaic` (tiles), :mod:`~.effects`
@@ -19,6 +20,7 @@ coordinates (pixel ``i`` spans ``[i, i+1)``, as in MOTChallenge files); frames 0
 
 from rowsight.sim.topdown.config import TopDownSimConfig
 from rowsight.sim.topdown.field import CROP, WEED, PlantTable, RowLayout
+from rowsight.sim.topdown.look import LOOK_FIELDS, LOOK_RANGES, describe_look, random_look
 from rowsight.sim.topdown.motion import (
     SCENARIOS,
     MotionPlan,
@@ -35,6 +37,8 @@ from rowsight.sim.topdown.simulator import TopDownSimulator
 
 __all__ = [
     "CROP",
+    "LOOK_FIELDS",
+    "LOOK_RANGES",
     "SCENARIOS",
     "WEED",
     "FrameTruth",
@@ -51,6 +55,8 @@ __all__ = [
     "TopDownSimConfig",
     "TopDownSimulator",
     "Trajectory",
+    "describe_look",
     "gt_records",
+    "random_look",
     "write_sequence",
 ]

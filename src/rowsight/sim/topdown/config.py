@@ -10,14 +10,16 @@ from rowsight.core.camera import Camera
 from rowsight.core.errors import ConfigError
 from rowsight.sim.topdown.effects import EffectParams
 from rowsight.sim.topdown.field import RowLayout
+from rowsight.sim.topdown.plants import CROP_SPECIES, LeafStyle
 
 
 @dataclass(frozen=True)
 class TopDownSimConfig:
     """Configuration of :class:`TopDownSimulator` (same names and defaults as its constructor).
 
-    Camera:
-        width_px, height_px: Image size (LettuceMOT: 810 × 1080).
+    Camera (the robot always drives towards the image top; :func:`~rowsight.sim.topdown.look.random_look`
+    draws every look field below from a seed):
+        width_px, height_px: Image size (LettuceMOT: 810 × 1080); landscape or portrait.
         camera_height_m: Height of the camera above the ground; higher → larger footprint, fewer
             pixels per plant.
         fx_px: Focal length in pixels (1280 at 1.5 m: ≈ 1.17 mm per pixel, a 0.95 m × 1.27 m footprint).
@@ -30,9 +32,18 @@ class TopDownSimConfig:
         heading_wobble_rad: Standard deviation of the fast heading vibration.
 
     Field:
-        crop: ``"lettuce"`` or ``"cabbage"`` (rounder, bluish-green, waxy, 1.35× larger).
+        crop: ``"lettuce"``, ``"cabbage"`` (rounder, bluish-green, waxy, 1.35× larger), ``"oakleaf"``
+            (deeply lobed leaves), ``"endive"`` (many long, narrow, serrated leaves, pale heart) or
+            ``"spinach"`` (few dark glossy ovate leaves on thin stalks).
         growth_stage: Mean growth stage, 1 (seedling) … 4 (heading); sets plant size and form.
         growth_variation: Standard deviation of the per-plant stage; larger → more mixed sizes.
+        plant_size_scale: Factor on the crop's size at every stage (> 1: larger plants).
+        leaf_count_scale: Factor on the number of leaves per layer (> 1: denser rosettes).
+        leaf_width_scale: Factor on the leaves' width-to-length ratio (< 1: narrower leaves).
+        leaf_hue_shift_deg: Hue rotation of the crop's colours in degrees (> 0 bluer, < 0 yellower);
+            within ±40 so the leaves stay green.
+        leaf_saturation_scale: Factor on the crop colours' saturation (< 1: greyer leaves).
+        leaf_value_scale: Factor on the crop colours' brightness (< 1: darker leaves).
         rows_per_bed, beds, row_spacing_m, bed_spacing_m: Row layout (default: one bed of two rows
             0.30 m apart, like LettuceMOT).
         plant_spacing_m: ``(min, max)`` in-row distance between plants.
@@ -40,6 +51,19 @@ class TopDownSimConfig:
         missing_rate: Probability that a plant spot is empty.
         weed_density_per_m2: Mean weeds per m² (small grasses and broadleaf weeds).
         residue_density_per_m2: Straw pieces and dead-leaf bits per m² (0 = clean soil).
+
+    Soil (``None``: drawn from the run seed, as the default look does):
+        soil_dry_bgr: Colour of dry soil, BGR 0-255.
+        soil_moist_bgr: Colour of the moister patches, BGR 0-255.
+        soil_moisture: How far the patches reach the moist colour, ``[0, 1]`` (1: wet soil).
+        soil_clod_size_m: Typical clod diameter; larger → coarser, lumpier soil.
+        soil_clod_relief: Sun shading of the clods, ``[0, 1]`` (0 flat).
+        soil_grain: Per-pixel grain amplitude (relative brightness).
+        stone_density_per_m2: Stones per m² (at most 600).
+        stone_size_scale: Factor on every stone's radius (1.5-9 mm at 1).
+        soil_ridges: Brightness modulation across the rows, ``[0, 0.5]`` (raised beds: lighter ridges
+            under the rows, darker furrows between them); 0 = flat.
+        sun_azimuth_rad: Direction towards the sun in the field frame (shading and shadows).
 
     Image effects:
         illumination_variation: Relative amplitude of the slow global brightness drift (0 = constant).
@@ -51,6 +75,9 @@ class TopDownSimConfig:
         vignetting: Brightness loss in the image corners (0 = none).
         exposure_time_s: Exposure time; motion blur length = image speed × this.
         noise_sigma: Standard deviation of the sensor noise in 8-bit levels.
+        plant_shadow_strength: Darkening of the ground in the plants' own shadows (0 = none).
+        white_balance_spread: Standard deviation of the per-run white-balance error per channel
+            (relative gain; it also drifts slowly by half of it).
 
     Odometry:
         odometry_scale_error: Standard deviation of the per-run wheel scale error (relative).
@@ -67,9 +94,15 @@ class TopDownSimConfig:
     speed_range_mps: tuple[float, float] = (0.35, 0.45)
     lateral_drift_m: float = 0.02
     heading_wobble_rad: float = 0.008
-    crop: Literal["lettuce", "cabbage"] = "lettuce"
+    crop: Literal["lettuce", "cabbage", "oakleaf", "endive", "spinach"] = "lettuce"
     growth_stage: float = 3.0
     growth_variation: float = 0.4
+    plant_size_scale: float = 1.0
+    leaf_count_scale: float = 1.0
+    leaf_width_scale: float = 1.0
+    leaf_hue_shift_deg: float = 0.0
+    leaf_saturation_scale: float = 1.0
+    leaf_value_scale: float = 1.0
     rows_per_bed: int = 2
     beds: int = 1
     row_spacing_m: float = 0.30
@@ -79,6 +112,16 @@ class TopDownSimConfig:
     missing_rate: float = 0.05
     weed_density_per_m2: float = 5.0
     residue_density_per_m2: float = 0.0
+    soil_dry_bgr: tuple[float, float, float] | None = None
+    soil_moist_bgr: tuple[float, float, float] | None = None
+    soil_moisture: float | None = None
+    soil_clod_size_m: float | None = None
+    soil_clod_relief: float | None = None
+    soil_grain: float | None = None
+    stone_density_per_m2: float | None = None
+    stone_size_scale: float = 1.0
+    soil_ridges: float = 0.0
+    sun_azimuth_rad: float | None = None
     illumination_variation: float = 0.12
     shadow_strength: float = 0.45
     robot_shadow: bool = True
@@ -88,6 +131,8 @@ class TopDownSimConfig:
     vignetting: float = 0.15
     exposure_time_s: float = 0.005
     noise_sigma: float = 2.0
+    plant_shadow_strength: float = 0.35
+    white_balance_spread: float = 0.025
     odometry_scale_error: float = 0.01
     odometry_distance_noise: float = 0.02
     odometry_yaw_noise_rad_per_sqrt_m: float = 0.005
@@ -103,7 +148,19 @@ class TopDownSimConfig:
                 f"a positive integer {name}",
                 getattr(self, name),
             )
-        for name in ("camera_height_m", "fx_px", "frame_rate_hz", "row_spacing_m", "bed_spacing_m"):
+        for name in (
+            "camera_height_m",
+            "fx_px",
+            "frame_rate_hz",
+            "row_spacing_m",
+            "bed_spacing_m",
+            "plant_size_scale",
+            "leaf_count_scale",
+            "leaf_width_scale",
+            "leaf_saturation_scale",
+            "leaf_value_scale",
+            "stone_size_scale",
+        ):
             need(
                 math.isfinite(getattr(self, name)) and getattr(self, name) > 0,
                 f"{name} > 0",
@@ -121,6 +178,7 @@ class TopDownSimConfig:
             "vignetting",
             "exposure_time_s",
             "noise_sigma",
+            "white_balance_spread",
             "odometry_scale_error",
             "odometry_distance_noise",
             "odometry_yaw_noise_rad_per_sqrt_m",
@@ -133,7 +191,32 @@ class TopDownSimConfig:
         for name in ("shadow_strength", "cloud_shadows", "missing_rate", "overexposure_fraction"):
             v = getattr(self, name)
             need(0.0 <= v < 1.0 if name != "shadow_strength" else 0.0 <= v <= 1.0, f"{name} in [0, 1)", v)
-        need(self.crop in ("lettuce", "cabbage"), "crop 'lettuce' or 'cabbage'", self.crop)
+        need(self.crop in CROP_SPECIES, f"crop one of {', '.join(CROP_SPECIES)}", self.crop)
+        need(
+            math.isfinite(self.leaf_hue_shift_deg) and abs(self.leaf_hue_shift_deg) <= 40.0,
+            "leaf_hue_shift_deg within ±40 (leaves stay green)",
+            self.leaf_hue_shift_deg,
+        )
+        need(0.0 <= self.soil_ridges <= 0.5, "soil_ridges in [0, 0.5]", self.soil_ridges)
+        need(0.0 <= self.plant_shadow_strength <= 1.0, "plant_shadow_strength in [0, 1]", self.plant_shadow_strength)
+        for name in ("soil_dry_bgr", "soil_moist_bgr"):
+            v = getattr(self, name)
+            need(
+                v is None or (len(v) == 3 and all(math.isfinite(c) and 0.0 <= c <= 255.0 for c in v)),
+                f"{name} None or three BGR values in [0, 255]",
+                v,
+            )
+        optional = {
+            "soil_moisture": (0.0, 1.0),
+            "soil_clod_size_m": (1e-4, 1.0),
+            "soil_clod_relief": (0.0, 1.0),
+            "soil_grain": (0.0, 1.0),
+            "stone_density_per_m2": (0.0, 600.0),
+            "sun_azimuth_rad": (-10.0, 10.0),
+        }
+        for name, (lo, hi) in optional.items():
+            v = getattr(self, name)
+            need(v is None or (math.isfinite(v) and lo <= v <= hi), f"{name} None or in [{lo}, {hi}]", v)
         need(1.0 <= self.growth_stage <= 4.0, "growth_stage in [1, 4]", self.growth_stage)
         lo, hi = self.speed_range_mps
         need(0 < lo <= hi, "speed_range_mps (min, max) with 0 < min <= max", self.speed_range_mps)
@@ -156,7 +239,43 @@ class TopDownSimConfig:
             self.vignetting,
             self.exposure_time_s,
             self.noise_sigma,
+            self.white_balance_spread,
         )
+
+    @property
+    def leaf_style(self) -> LeafStyle:
+        return LeafStyle(
+            self.leaf_hue_shift_deg,
+            self.leaf_saturation_scale,
+            self.leaf_value_scale,
+            self.leaf_count_scale,
+            self.leaf_width_scale,
+        )
+
+    def soil_overrides(self) -> dict[str, object]:
+        """The soil fields this config fixes (``SoilStyle`` names → values); empty for the default look."""
+        pairs = {
+            "dry_bgr": self.soil_dry_bgr,
+            "moist_bgr": self.soil_moist_bgr,
+            "moisture": self.soil_moisture,
+            "clod_size_m": self.soil_clod_size_m,
+            "clod_relief": self.soil_clod_relief,
+            "grain": self.soil_grain,
+            "stone_density_per_m2": self.stone_density_per_m2,
+            "sun_azimuth_rad": self.sun_azimuth_rad,
+        }
+        out: dict[str, object] = {
+            k: (tuple(v) if isinstance(v, list) else v) for k, v in pairs.items() if v is not None
+        }
+        if self.stone_size_scale != 1.0:
+            out["stone_size_scale"] = self.stone_size_scale
+        if self.soil_ridges > 0:
+            out.update(
+                ridge_amplitude=self.soil_ridges,
+                ridge_period_m=self.row_spacing_m,
+                ridge_offset_m=self.layout.rows_y_m[0],
+            )
+        return out
 
     def camera(self) -> Camera:
         """The simulated nadir camera."""

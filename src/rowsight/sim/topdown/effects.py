@@ -39,6 +39,7 @@ class EffectParams:
     vignetting: float = 0.15
     exposure_time_s: float = 0.005
     noise_sigma: float = 2.0
+    white_balance_spread: float = 0.025
 
 
 class Photometric:
@@ -74,7 +75,7 @@ class Photometric:
         self._illum = [
             (rng.uniform(4.0, 25.0), rng.uniform(0, 2 * math.pi), rng.uniform(0.5, 1.0)) for _ in range(3)
         ]
-        self._wb = rng.normal(0.0, 0.025, 3) * iv
+        self._wb = rng.normal(0.0, params.white_balance_spread, 3) * iv
         self._wb_drift = [(rng.uniform(8.0, 30.0), rng.uniform(0, 2 * math.pi)) for _ in range(3)]
         # Over-exposure events (auto-exposure overshoot): bumps of 0.4-1.2 s covering the asked fraction.
         self._events: list[tuple[float, float]] = []

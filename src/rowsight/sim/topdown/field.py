@@ -20,22 +20,29 @@ from scipy.stats import poisson
 from rowsight.core.camera import Camera
 from rowsight.core.transforms import Pose2D
 from rowsight.sim.topdown.noise import hash2, hash_uniform
-from rowsight.sim.topdown.plants import CROP_SPECIES, PlantGeometry, make_geometry
+from rowsight.sim.topdown.plants import CROP_SPECIES, LeafStyle, PlantGeometry, make_geometry
 
 #: ``class_ids`` of the plant table and the frame truth (the :class:`~rowsight.core.detections.Detections`
 #: convention: 0 = crop, 1 = weed).
 CROP, WEED = 0, 1
 
 # Lettuce leaf extent (radius, metres) at growth stages 1…4 is 0.012 + 0.0155·stage: 2.8, 4.3, 5.9, 7.4 cm
-# (LettuceMOT rosette-stage boxes are ≈ 100 px ≈ 0.117 m wide at 1.5 m). Cabbage is this times 1.35.
+# (LettuceMOT rosette-stage boxes are ≈ 100 px ≈ 0.117 m wide at 1.5 m). Other crops are this times
+# their factor (cabbage 1.35).
 _SIZE_A, _SIZE_B = 0.012, 0.0155
-_CABBAGE_SCALE = 1.35
+_SPECIES_SCALE = {"lettuce": 1.0, "cabbage": 1.35, "oakleaf": 1.05, "endive": 1.1, "spinach": 0.85}
 
 
-def crop_size_m(crop: str, growth: float) -> float:
-    """Nominal leaf extent (radius, metres) of a *crop* plant at *growth* stage (1…4)."""
+def crop_size_m(crop: str, growth: float, size_scale: float = 1.0) -> float:
+    """Nominal leaf extent (radius, metres) of a *crop* plant at *growth* stage (1…4).
+
+    Args:
+        crop: A crop species (unknown names get the lettuce size).
+        growth: Growth stage, 1…4.
+        size_scale: Factor on the species' size at every stage (a field of larger or smaller plants).
+    """
     base = _SIZE_A + _SIZE_B * float(growth)
-    return base * (_CABBAGE_SCALE if crop == "cabbage" else 1.0)
+    return base * _SPECIES_SCALE.get(crop, 1.0) * size_scale
 
 
 @dataclass(frozen=True)
@@ -210,6 +217,8 @@ def make_field(
     missing_rate: float = 0.05,
     weed_density_per_m2: float = 6.0,
     seed: int = 0,
+    size_scale: float = 1.0,
+    leaf_style: LeafStyle | None = None,
 ) -> PlantTable:
     """Lay out crops along the rows and scatter weeds over a rectangle of the field.
 
@@ -222,7 +231,7 @@ def make_field(
         layout: The rows.
         x_range_m: Field x extent to fill, metres.
         y_range_m: Field y extent to fill (rows outside it are skipped), metres.
-        crop: Crop species, ``"lettuce"`` or ``"cabbage"``.
+        crop: Crop species, one of :data:`~rowsight.sim.topdown.plants.CROP_SPECIES`.
         growth_stage: Mean growth stage of the crop, 1 (seedling) … 4 (heading).
         growth_variation: Standard deviation of a plant's stage around the mean; larger → more mixed sizes.
         plant_spacing_m: ``(min, max)`` distance between neighbouring plant spots of a row: spots sit at
@@ -232,6 +241,8 @@ def make_field(
         missing_rate: Probability that a plant spot is empty.
         weed_density_per_m2: Mean number of weeds per m² (Poisson); 0 for none.
         seed: Seed of the field.
+        size_scale: Factor on the crops' size at every growth stage (:func:`crop_size_m`).
+        leaf_style: Colour, leaf count and leaf width of the crops (``None``: the species' own).
 
     Raises:
         ValueError: An unknown crop.
@@ -242,7 +253,7 @@ def make_field(
     y0, y1 = y_range_m
     lo, hi = plant_spacing_m
     mean_gap, amp = (lo + hi) / 2.0, (hi - lo) / 4.0
-    max_size = crop_size_m(crop, 4.0)
+    max_size = crop_size_m(crop, 4.0, size_scale)
     rows: list[tuple[float, float, float, int, float, float, int]] = []  # x, y, growth, row, size, yaw, seed
     for r, y_row in enumerate(layout.rows_y_m):
         if not (y0 - max_size <= y_row <= y1 + max_size):
@@ -259,7 +270,7 @@ def make_field(
         g = np.clip(growth_stage + growth_variation * ndtri(u[:, 3]), 1.0, 4.0)
         keep = (u[:, 4] >= missing_rate) & (xs >= x0 - max_size) & (xs <= x1 + max_size)
         for k in np.flatnonzero(keep):
-            size = crop_size_m(crop, float(g[k])) * (0.93 + 0.14 * u[k, 5])
+            size = crop_size_m(crop, float(g[k]), size_scale) * (0.93 + 0.14 * u[k, 5])
             plant_seed = int(hash2(np.array([j[k]]), np.array([r]), seed + 17)[0])
             rows.append(
                 (float(xs[k]), float(ys[k]), float(g[k]), r, size, 2.0 * math.pi * u[k, 6], plant_seed)
@@ -297,7 +308,7 @@ def make_field(
     species_col: list[str] = []
     xs, ys, growth, stage, row_col, cls = [], [], [], [], [], []
     for x, y, g, r, size, yaw, seed in rows:
-        geoms.append(make_geometry(crop, g, size, yaw, seed))
+        geoms.append(make_geometry(crop, g, size, yaw, seed, leaf_style))
         species_col.append(crop)
         xs.append(x)
         ys.append(y)

@@ -6,21 +6,27 @@ their convex hull, give the exact ground-truth box in every frame — the box is
 box of the rendered leaves, whatever the robot's heading.
 
 Species: crops ``"lettuce"`` (rosette of obovate, crinkled, light-green leaves with a paler heart, a head
-from growth stage 3.4) and ``"cabbage"`` (fewer, rounder, bluish-green waxy leaves with pale veins and a
-head from stage 2.8); weeds ``"grass"`` (a few thin blades) and ``"broadleaf"`` (cotyledons and small
-round true leaves).
+from growth stage 3.4), ``"cabbage"`` (fewer, rounder, bluish-green waxy leaves with pale veins and a
+head from stage 2.8), ``"oakleaf"`` (many deeply lobed, bright-green leaves), ``"endive"`` (a dense
+rosette of long, narrow, serrated and curved yellow-green leaves around a blanched heart) and
+``"spinach"`` (few dark, glossy, ovate leaves on thin stalks); weeds ``"grass"`` (a few thin blades) and
+``"broadleaf"`` (cotyledons and small round true leaves). A :class:`LeafStyle` varies a crop's colour,
+leaf count and leaf width per field (the neutral style is the species' own look).
 """
 
 from __future__ import annotations
 
+import colorsys
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-CROP_SPECIES: tuple[str, ...] = ("lettuce", "cabbage")
+CROP_SPECIES: tuple[str, ...] = ("lettuce", "cabbage", "oakleaf", "endive", "spinach")
 WEED_SPECIES: tuple[str, ...] = ("grass", "broadleaf")
 
 F32 = NDArray[np.float32]
@@ -75,6 +81,46 @@ class PlantGeometry:
     seed: int
 
 
+@dataclass(frozen=True)
+class LeafStyle:
+    """Per-field variation of a crop's look; the default (neutral) style is the species' own.
+
+    Attributes:
+        hue_shift_deg: Hue rotation of every crop colour, degrees (> 0 towards blue-green, < 0
+            towards yellow-green).
+        saturation_scale: Factor on the colours' HSV saturation (< 1 greyer, > 1 more vivid).
+        value_scale: Factor on the colours' HSV value (< 1 darker leaves, > 1 brighter; clipped at white).
+        count_scale: Factor on the number of leaves of each layer.
+        width_scale: Factor on the leaves' width-to-length ratio (< 1 narrower leaves).
+    """
+
+    hue_shift_deg: float = 0.0
+    saturation_scale: float = 1.0
+    value_scale: float = 1.0
+    count_scale: float = 1.0
+    width_scale: float = 1.0
+
+    @property
+    def recolours(self) -> bool:
+        """Whether the style changes colours at all (the neutral style leaves them bit-exact)."""
+        return (self.hue_shift_deg, self.saturation_scale, self.value_scale) != (0.0, 1.0, 1.0)
+
+    def colour(self, bgr: tuple[float, float, float]) -> tuple[float, float, float]:
+        """*bgr* (0-255) with the hue shift and the saturation and value factors applied."""
+        if not self.recolours:
+            return bgr
+        h, s, v = colorsys.rgb_to_hsv(bgr[2] / 255.0, bgr[1] / 255.0, bgr[0] / 255.0)
+        r, g, b = colorsys.hsv_to_rgb(
+            (h + self.hue_shift_deg / 360.0) % 1.0,
+            min(s * self.saturation_scale, 1.0),
+            min(v * self.value_scale, 1.0),
+        )
+        return (255.0 * b, 255.0 * g, 255.0 * r)
+
+
+_NEUTRAL = LeafStyle()
+
+
 # ------------------------------------------------------------------------------------ geometry
 def _rot(points: F64, angle: float) -> F64:
     c, s = math.cos(angle), math.sin(angle)
@@ -102,8 +148,14 @@ def _leaf_outline(
     ruffle_waves: float = 5.0,
     phase: float = 0.0,
     n: int = 22,
+    lobes: float = 0.0,
+    lobe_depth: float = 0.0,
+    teeth: float = 0.0,
+    teeth_depth: float = 0.0,
+    bend: float = 0.0,
+    petiole: float = 0.0,
 ) -> F64:
-    """Outline of an obovate leaf from the plant centre outwards along *angle*: ``(2n, 2)`` metres.
+    """Outline of an obovate leaf from the plant centre outwards along *angle*: ``(2n - 2, 2)`` metres.
 
     Args:
         length: Base-to-tip length (m).
@@ -115,12 +167,32 @@ def _leaf_outline(
         ruffle: Relative amplitude of the wavy margin.
         ruffle_waves: Number of waves along the margin.
         phase: Phase of the waves.
+        n: Points per side.
+        lobes: Number of rounded lobes along each side (oak-leaf margin); 0 for none.
+        lobe_depth: Depth of the sinuses between lobes as a fraction of the half-width, ``[0, 1)``.
+        teeth: Number of saw teeth along each side (serrated margin); 0 for none.
+        teeth_depth: Depth of the teeth as a fraction of the half-width, ``[0, 1)``.
+        bend: Sideways curvature: the tip is displaced by ``bend · length`` (parabolic midrib).
+        petiole: Fraction of the length taken by a thin stalk (half-width 4 % of the width) before
+            the blade; 0 for a sessile leaf.
     """
     u = np.linspace(0.0, 1.0, n)
-    half = _half_width(u, width, widest) * (1.0 + ruffle * np.sin(2.0 * math.pi * ruffle_waves * u + phase))
+    if petiole > 0:
+        ub = np.clip((u - petiole) / (1.0 - petiole), 0.0, 1.0)
+        blade = _half_width(ub, width, widest)
+        half = np.where(u < petiole, 0.04 * width, np.maximum(blade, 0.04 * width))
+    else:
+        half = _half_width(u, width, widest)
+    half = half * (1.0 + ruffle * np.sin(2.0 * math.pi * ruffle_waves * u + phase))
+    if lobe_depth > 0 and lobes > 0:
+        sinus = (0.5 + 0.5 * np.cos(2.0 * math.pi * lobes * u + phase)) ** 3
+        half = half * (1.0 - lobe_depth * sinus * np.clip(4.0 * u, 0.0, 1.0))
+    if teeth_depth > 0 and teeth > 0:
+        half = half * (1.0 - teeth_depth * ((teeth * u + 0.5 * phase / math.pi) % 1.0))
     x = base + u * length
-    left = np.column_stack([x, half])
-    right = np.column_stack([x, -half])[::-1]
+    mid = bend * length * u * u
+    left = np.column_stack([x, mid + half])
+    right = np.column_stack([x, mid - half])[::-1]
     return _rot(np.vstack([left, right[1:-1]]), angle)
 
 
@@ -134,6 +206,8 @@ _T5 = np.linspace(0.0, 1.0, 5)
 
 def _laterals(length: float, width: float, angle: float, base: float, pairs: int, widest: float) -> list[F64]:
     """Side veins: slightly curved lines from the midrib towards the margin, kept inside the leaf."""
+    if pairs <= 0:
+        return []
     u0 = 0.2 + 0.55 * (np.arange(pairs) + 0.5) / pairs
     u1 = np.minimum(u0 + 0.16, 0.97)
     reach = 0.72 * _half_width(u1, width, widest)
@@ -186,7 +260,13 @@ def _rosette(
     head_from: float,
     head_ratio: float,
     head_bgr: tuple[float, float, float],
+    shape: Callable[[np.random.Generator], dict[str, Any]] | None = None,
 ) -> list[Leaf]:
+    """A rosette of leaves in up to three layers (more with growth), and a head from *head_from*.
+
+    *shape*, when given, draws extra :func:`_leaf_outline` arguments per leaf (lobes, teeth, bend,
+    petiole) after the leaf's own random draws, so species without it keep their exact leaves.
+    """
     layers = 1 + int(growth >= 1.7) + int(growth >= 2.6)
     phase = rng.uniform(0.0, 2.0 * math.pi)
     base_colour = _jitter_colour(rng, outer_bgr, 0.07)
@@ -216,6 +296,7 @@ def _rosette(
                 ruffle=ruffle,
                 ruffle_waves=rng.uniform(4.0, 7.0),
                 phase=rng.uniform(0, 6.3),
+                **(shape(rng) if shape is not None else {}),
             )
             colour = np.clip((base_colour * (1.0 - mix) + inner * mix) * rng.uniform(0.93, 1.07), 0, 255)
             veins = [_midrib(length, ang, base), *_laterals(length, width, ang, base, lateral_pairs, widest)]
@@ -274,60 +355,135 @@ def _broadleaf(rng: np.random.Generator, size_m: float) -> list[Leaf]:
     return leaves
 
 
-def make_geometry(species: str, growth: float, size_m: float, yaw_rad: float, seed: int) -> PlantGeometry:
+def _oak_lobes(rng: np.random.Generator) -> dict[str, Any]:
+    return {"n": 48, "lobes": rng.uniform(2.5, 4.5), "lobe_depth": rng.uniform(0.5, 0.75)}
+
+
+def _endive_leaf(rng: np.random.Generator) -> dict[str, Any]:
+    return {
+        "n": 60,
+        "lobes": rng.uniform(3.0, 5.0),
+        "lobe_depth": rng.uniform(0.15, 0.35),
+        "teeth": rng.uniform(8.0, 14.0),
+        "teeth_depth": rng.uniform(0.3, 0.55),
+        "bend": rng.normal(0.0, 0.12),
+    }
+
+
+def _spinach_leaf(rng: np.random.Generator) -> dict[str, Any]:
+    return {"n": 30, "petiole": rng.uniform(0.22, 0.35), "bend": rng.normal(0.0, 0.05)}
+
+
+@dataclass(frozen=True)
+class _RosetteSpec:
+    """A rosette species' look (see :func:`_rosette`): leaf count ``n_base + n_per_growth · growth ± n_jitter``,
+    leaf width ratio, where the leaf is widest, ruffle, colours (BGR), veins, the head from a growth stage
+    (``head_bgr`` ``None``: no head), the leaf outline, and the centre's colour, radius, crinkle and wax."""
+
+    n_base: float
+    n_per_growth: float
+    n_jitter: float
+    width_ratio: tuple[float, float]
+    widest: float
+    ruffle: float
+    outer_bgr: tuple[float, float, float]
+    inner_bgr: tuple[float, float, float]
+    vein_bgr: tuple[float, float, float]
+    vein_width: float
+    vein_contrast: float
+    lateral_pairs: int
+    head_from: float
+    head_ratio: float
+    head_bgr: tuple[float, float, float] | None
+    shape: Callable[[np.random.Generator], dict[str, Any]] | None
+    centre_bgr: tuple[float, float, float]
+    centre_r: float
+    crinkle: float
+    wax: float
+
+
+_ROSETTES: dict[str, _RosetteSpec] = {
+    "lettuce": _RosetteSpec(
+        n_base=4, n_per_growth=1.8, n_jitter=1, width_ratio=(0.72, 0.92), widest=0.62, ruffle=0.06,
+        outer_bgr=(66.0, 156.0, 108.0), inner_bgr=(104.0, 204.0, 166.0), vein_bgr=(125.0, 218.0, 182.0),
+        vein_width=0.03, vein_contrast=0.45, lateral_pairs=3, head_from=3.4, head_ratio=0.4,
+        head_bgr=(112.0, 218.0, 182.0), shape=None, centre_bgr=(110.0, 208.0, 174.0), centre_r=0.35, crinkle=0.08,
+        wax=0.0
+    ),
+    "cabbage": _RosetteSpec(
+        n_base=4, n_per_growth=1.2, n_jitter=0.6, width_ratio=(0.95, 1.15), widest=0.45, ruffle=0.025,
+        outer_bgr=(108.0, 140.0, 86.0), inner_bgr=(122.0, 164.0, 112.0), vein_bgr=(168.0, 200.0, 172.0),
+        vein_width=0.045, vein_contrast=0.4, lateral_pairs=4, head_from=2.8, head_ratio=0.42,
+        head_bgr=(122.0, 184.0, 148.0), shape=None, centre_bgr=(138.0, 198.0, 165.0), centre_r=0.25, crinkle=0.035,
+        wax=0.25
+    ),
+    "oakleaf": _RosetteSpec(
+        n_base=5, n_per_growth=2.0, n_jitter=1, width_ratio=(0.5, 0.72), widest=0.6, ruffle=0.04,
+        outer_bgr=(58.0, 168.0, 104.0), inner_bgr=(96.0, 206.0, 156.0), vein_bgr=(120.0, 214.0, 176.0),
+        vein_width=0.035, vein_contrast=0.3, lateral_pairs=0, head_from=99.0, head_ratio=0.0, head_bgr=None,
+        shape=_oak_lobes, centre_bgr=(104.0, 210.0, 168.0), centre_r=0.3, crinkle=0.06, wax=0.0
+    ),
+    "endive": _RosetteSpec(
+        n_base=7, n_per_growth=3.0, n_jitter=1.5, width_ratio=(0.16, 0.28), widest=0.7, ruffle=0.05,
+        outer_bgr=(66.0, 172.0, 118.0), inner_bgr=(120.0, 214.0, 186.0), vein_bgr=(150.0, 224.0, 204.0),
+        vein_width=0.12, vein_contrast=0.5, lateral_pairs=0, head_from=99.0, head_ratio=0.0, head_bgr=None,
+        shape=_endive_leaf, centre_bgr=(146.0, 222.0, 204.0), centre_r=0.45, crinkle=0.1, wax=0.0
+    ),
+    "spinach": _RosetteSpec(
+        n_base=3, n_per_growth=1.5, n_jitter=1, width_ratio=(0.55, 0.75), widest=0.35, ruffle=0.02,
+        outer_bgr=(42.0, 104.0, 48.0), inner_bgr=(60.0, 130.0, 66.0), vein_bgr=(96.0, 160.0, 108.0), vein_width=0.04,
+        vein_contrast=0.35, lateral_pairs=3, head_from=99.0, head_ratio=0.0, head_bgr=None, shape=_spinach_leaf,
+        centre_bgr=(70.0, 140.0, 80.0), centre_r=0.15, crinkle=0.05, wax=0.12
+    ),
+}
+
+
+def make_geometry(
+    species: str, growth: float, size_m: float, yaw_rad: float, seed: int, style: LeafStyle | None = None
+) -> PlantGeometry:
     """Build a plant's leaves.
 
     Args:
-        species: ``"lettuce"``, ``"cabbage"``, ``"grass"`` or ``"broadleaf"``.
+        species: A crop of :data:`CROP_SPECIES` (``"lettuce"``, ``"cabbage"``, ``"oakleaf"``,
+            ``"endive"``, ``"spinach"``) or a weed of :data:`WEED_SPECIES` (``"grass"``, ``"broadleaf"``).
         growth: Growth stage, 1 (seedling) … 4 (heading); more leaves, more layers, a head.
         size_m: Target leaf extent (radius) in metres; the measured ``radius_m`` is at most this.
         yaw_rad: Rotation of the whole plant in the field.
         seed: Seed of the random leaf layout and texture.
+        style: Colour, leaf-count and leaf-width variation of a crop (ignored for weeds); ``None`` or the
+            neutral :class:`LeafStyle` draws the species' own look.
 
     Raises:
         ValueError: An unknown species.
     """
     rng = np.random.default_rng(seed)
-    if species == "lettuce":
+    st = style or _NEUTRAL
+    col = st.colour
+    ws = st.width_scale
+    spec = _ROSETTES.get(species)
+    if spec is not None:
+        jitter = rng.uniform(-spec.n_jitter, spec.n_jitter)
+        n_outer = (spec.n_base + spec.n_per_growth * growth + jitter) * st.count_scale
         leaves = _rosette(
             rng,
             growth,
             size_m,
-            n_outer=round(4 + 1.8 * growth + rng.uniform(-1, 1)),
-            width_ratio=(0.72, 0.92),
-            widest=0.62,
-            ruffle=0.06,
-            outer_bgr=(66.0, 156.0, 108.0),
-            inner_bgr=(104.0, 204.0, 166.0),
-            vein_bgr=(125.0, 218.0, 182.0),
-            vein_width=0.03,
-            vein_contrast=0.45,
-            lateral_pairs=3,
-            head_from=3.4,
-            head_ratio=0.4,
-            head_bgr=(112.0, 218.0, 182.0),
+            n_outer=round(n_outer),
+            width_ratio=(spec.width_ratio[0] * ws, spec.width_ratio[1] * ws),
+            widest=spec.widest,
+            ruffle=spec.ruffle,
+            outer_bgr=col(spec.outer_bgr),
+            inner_bgr=col(spec.inner_bgr),
+            vein_bgr=col(spec.vein_bgr),
+            vein_width=spec.vein_width,
+            vein_contrast=spec.vein_contrast,
+            lateral_pairs=spec.lateral_pairs,
+            head_from=spec.head_from,
+            head_ratio=spec.head_ratio,
+            head_bgr=(0.0, 0.0, 0.0) if spec.head_bgr is None else col(spec.head_bgr),
+            shape=spec.shape,
         )
-        centre, centre_r, crinkle, wax = (110.0, 208.0, 174.0), 0.35, 0.08, 0.0
-    elif species == "cabbage":
-        leaves = _rosette(
-            rng,
-            growth,
-            size_m,
-            n_outer=round(4 + 1.2 * growth + rng.uniform(-0.6, 0.6)),
-            width_ratio=(0.95, 1.15),
-            widest=0.45,
-            ruffle=0.025,
-            outer_bgr=(108.0, 140.0, 86.0),
-            inner_bgr=(122.0, 164.0, 112.0),
-            vein_bgr=(168.0, 200.0, 172.0),
-            vein_width=0.045,
-            vein_contrast=0.4,
-            lateral_pairs=4,
-            head_from=2.8,
-            head_ratio=0.42,
-            head_bgr=(122.0, 184.0, 148.0),
-        )
-        centre, centre_r, crinkle, wax = (138.0, 198.0, 165.0), 0.25, 0.035, 0.25
+        centre, centre_r, crinkle, wax = col(spec.centre_bgr), spec.centre_r, spec.crinkle, spec.wax
     elif species == "grass":
         leaves = _grass(rng, size_m)
         centre, centre_r, crinkle, wax = (80.0, 170.0, 120.0), 0.0, 0.05, 0.0

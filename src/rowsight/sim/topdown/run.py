@@ -238,8 +238,11 @@ class SimRun:
         *,
         jpeg_quality: int = 90,
         name: str | None = None,
+        min_visibility: float = 0.0,
     ) -> Path:
         """Write the run as a MOTChallenge sequence folder (see :func:`write_sequence`)."""
         from rowsight.sim.topdown.sequence import write_sequence
 
-        return write_sequence(self, out_dir, progress, jpeg_quality=jpeg_quality, name=name)
+        return write_sequence(
+            self, out_dir, progress, jpeg_quality=jpeg_quality, name=name, min_visibility=min_visibility
+        )

@@ -4,7 +4,8 @@ Layout (frames are 1-based everywhere on disk, ``frame k`` is the run's ``index 
 
     out_dir/
       img1/000001.jpg …      JPEG images
-      gt/gt.txt              crops only: frame,id,left,top,width,height,1,1,visibility
+      gt/gt.txt              crops only: frame,id,left,top,width,height,1,1,visibility (rows less
+                             visible than min_visibility left out; 0 keeps every plant in view)
       seqinfo.ini            MOTChallenge [Sequence] section
       poses.csv              frame,t_s,x_field_m,y_field_m,yaw_rad (true T_field_robot), then
                              x_camera_field_m,y_camera_field_m,yaw_camera_rad (camera centre, image-up)
@@ -35,11 +36,32 @@ if TYPE_CHECKING:
     from rowsight.sim.topdown.simulator import SimRun
 
 
-def gt_records(run: SimRun) -> MotRecords:
-    """The crops' ground truth of every frame as MOTChallenge records (class 1, score 1)."""
+def _check_visibility(min_visibility: float) -> float:
+    v = float(min_visibility)
+    if not (0.0 <= v <= 1.0):
+        raise InputError("min_visibility", "a visible fraction in [0, 1]", repr(min_visibility))
+    return v
+
+
+def gt_records(run: SimRun, min_visibility: float = 0.0) -> MotRecords:
+    """The crops' ground truth of every frame as MOTChallenge records (class 1, score 1).
+
+    Args:
+        run: The run.
+        min_visibility: Leave out boxes whose visible fraction (column 9: clipped area / full area) is
+            below this. 0 (default) keeps every crop in view; MOTChallenge-style ground truth omits
+            objects under about 0.3 visible, so a tracker box on a plant mostly cut by the image border
+            then counts as a false positive.
+
+    Raises:
+        InputError: *min_visibility* outside ``[0, 1]``.
+    """
+    thr = _check_visibility(min_visibility)
     frames, ids, boxes, vis = [], [], [], []
     for i in range(len(run)):
         t = run.truth(i).crops()
+        if thr > 0:
+            t = t.select(t.visibility >= thr)
         frames.append(np.full(len(t), i + 1, dtype=np.int64))
         ids.append(t.ids)
         boxes.append(t.xyxy)
@@ -68,6 +90,9 @@ def write_sequence(
     *,
     jpeg_quality: int = 90,
     name: str | None = None,
+    min_visibility: float = 0.0,
+    extra_meta: dict[str, object] | None = None,
+    write_images: bool = True,
 ) -> Path:
     """Render every frame of *run* and write the sequence folder (see the module docs).
 
@@ -77,15 +102,23 @@ def write_sequence(
         progress: Called with the number of frames written so far after each frame.
         jpeg_quality: JPEG quality 1-100; higher → larger files, fewer artefacts.
         name: Sequence name in ``seqinfo.ini`` (default: the folder name).
+        min_visibility: ``gt.txt`` leaves out boxes less visible than this (see :func:`gt_records`);
+            recorded in ``sim.yaml``.
+        extra_meta: More entries for ``sim.yaml`` (e.g. the look seed a config was drawn from).
+        write_images: ``False`` renders nothing and leaves ``img1/`` to the caller (one that already
+            encoded the frames, e.g. a benchmark scoring the very JPEGs it saves); *progress* is then
+            not called.
 
     Returns:
         The folder.
 
     Raises:
-        InputError: A JPEG quality outside 1-100, or the folder cannot be written.
+        InputError: A JPEG quality outside 1-100, a visibility outside 0-1, or the folder cannot be
+            written.
     """
     if not 1 <= int(jpeg_quality) <= 100:
         raise InputError("jpeg_quality", "an integer in 1-100", repr(jpeg_quality))
+    min_visibility = _check_visibility(min_visibility)
     out = Path(out_dir)
     img_dir = out / "img1"
     try:
@@ -94,7 +127,7 @@ def write_sequence(
     except OSError as exc:
         raise InputError(out, "a writable output folder", exc.strerror or str(exc)) from None
     params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
-    for i in range(len(run)):
+    for i in range(len(run) if write_images else 0):
         ok, buf = cv2.imencode(".jpg", run.render(i), params)
         if not ok:  # pragma: no cover - OpenCV always encodes uint8 BGR
             raise InputError(img_dir / f"{i + 1:06d}.jpg", "a JPEG-encodable image", "an encoder failure")
@@ -103,7 +136,7 @@ def write_sequence(
             progress(i + 1)
 
     k = run.camera.intrinsics
-    write_mot(out / "gt" / "gt.txt", gt_records(run), kind="gt")
+    write_mot(out / "gt" / "gt.txt", gt_records(run, min_visibility), kind="gt")
     write_seqinfo(
         out / "seqinfo.ini",
         SeqInfo(
@@ -145,6 +178,9 @@ def write_sequence(
         ],
     )
     save_opencv_yaml(run.camera, out / "calib.yaml")
-    meta = {"scenario": run.scenario, "seed": run.seed, "frames": len(run), "config": to_mapping(run.config)}
+    meta: dict[str, object] = {"scenario": run.scenario, "seed": run.seed, "frames": len(run)}
+    meta["min_visibility"] = min_visibility
+    meta.update(extra_meta or {})
+    meta["config"] = to_mapping(run.config)
     (out / "sim.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     return out

@@ -46,9 +46,15 @@ class TopDownSimulator:
         speed_range_mps: tuple[float, float] = (0.35, 0.45),
         lateral_drift_m: float = 0.02,
         heading_wobble_rad: float = 0.008,
-        crop: Literal["lettuce", "cabbage"] = "lettuce",
+        crop: Literal["lettuce", "cabbage", "oakleaf", "endive", "spinach"] = "lettuce",
         growth_stage: float = 3.0,
         growth_variation: float = 0.4,
+        plant_size_scale: float = 1.0,
+        leaf_count_scale: float = 1.0,
+        leaf_width_scale: float = 1.0,
+        leaf_hue_shift_deg: float = 0.0,
+        leaf_saturation_scale: float = 1.0,
+        leaf_value_scale: float = 1.0,
         rows_per_bed: int = 2,
         beds: int = 1,
         row_spacing_m: float = 0.30,
@@ -58,6 +64,16 @@ class TopDownSimulator:
         missing_rate: float = 0.05,
         weed_density_per_m2: float = 5.0,
         residue_density_per_m2: float = 0.0,
+        soil_dry_bgr: tuple[float, float, float] | None = None,
+        soil_moist_bgr: tuple[float, float, float] | None = None,
+        soil_moisture: float | None = None,
+        soil_clod_size_m: float | None = None,
+        soil_clod_relief: float | None = None,
+        soil_grain: float | None = None,
+        stone_density_per_m2: float | None = None,
+        stone_size_scale: float = 1.0,
+        soil_ridges: float = 0.0,
+        sun_azimuth_rad: float | None = None,
         illumination_variation: float = 0.12,
         shadow_strength: float = 0.45,
         robot_shadow: bool = True,
@@ -67,6 +83,8 @@ class TopDownSimulator:
         vignetting: float = 0.15,
         exposure_time_s: float = 0.005,
         noise_sigma: float = 2.0,
+        plant_shadow_strength: float = 0.35,
+        white_balance_spread: float = 0.025,
         odometry_scale_error: float = 0.01,
         odometry_distance_noise: float = 0.02,
         odometry_yaw_noise_rad_per_sqrt_m: float = 0.005,
@@ -74,6 +92,9 @@ class TopDownSimulator:
         args = {k: v for k, v in locals().items() if k != "self"}  # exactly the parameters
         args["speed_range_mps"] = tuple(speed_range_mps)
         args["plant_spacing_m"] = tuple(plant_spacing_m)
+        for name in ("soil_dry_bgr", "soil_moist_bgr"):
+            if args[name] is not None:
+                args[name] = tuple(float(c) for c in args[name])
         self.config = TopDownSimConfig(**args)
         self.camera = self.config.camera()
 
@@ -116,7 +137,7 @@ class TopDownSimulator:
         footprint = camera.footprint_robot_m()
         ctx = ScenarioContext(
             cfg.layout.rows_y_m,
-            crop_size_m(cfg.crop, 4.0),
+            crop_size_m(cfg.crop, 4.0, cfg.plant_size_scale),
             float(np.nanmax(np.hypot(*footprint.T))),
             cfg.speed_range_mps,
             cfg.frame_rate_hz,
@@ -149,9 +170,14 @@ class TopDownSimulator:
             missing_rate=cfg.missing_rate,
             weed_density_per_m2=cfg.weed_density_per_m2,
             seed=int(r_field.integers(0, 2**31 - 1)),
+            size_scale=cfg.plant_size_scale,
+            leaf_style=cfg.leaf_style,
         )
         soil = SoilStyle.random(r_soil, cfg.residue_density_per_m2)
-        mosaic = FieldMosaic(plants, soil, camera.metres_per_pixel())
+        overrides = cfg.soil_overrides()
+        if overrides:
+            soil = dataclasses.replace(soil, **overrides)  # type: ignore[arg-type]
+        mosaic = FieldMosaic(plants, soil, camera.metres_per_pixel(), plant_shadow=cfg.plant_shadow_strength)
         photometric = Photometric(
             camera,
             cfg.effects,

@@ -18,13 +18,20 @@ from rowsight.sim.topdown.noise import fbm, hash_uniform, pixel_noise
 
 BGR = tuple[float, float, float]
 
-# (dry, moist) soil colours, BGR 0-255: loam, sandy, dark organic, reddish.
-_PALETTES: tuple[tuple[BGR, BGR], ...] = (
-    ((88.0, 108.0, 134.0), (58.0, 71.0, 92.0)),
-    ((112.0, 134.0, 156.0), (78.0, 95.0, 116.0)),
-    ((64.0, 74.0, 88.0), (44.0, 52.0, 63.0)),
-    ((72.0, 94.0, 132.0), (50.0, 64.0, 93.0)),
-)
+#: Named (dry, moist) soil colours, BGR 0-255. :meth:`SoilStyle.random` (the default look) blends two of
+#: the first four; :func:`rowsight.sim.topdown.look.random_look` draws from all of them.
+SOIL_PALETTES: dict[str, tuple[BGR, BGR]] = {
+    "loam": ((88.0, 108.0, 134.0), (58.0, 71.0, 92.0)),
+    "sandy": ((112.0, 134.0, 156.0), (78.0, 95.0, 116.0)),
+    "dark": ((64.0, 74.0, 88.0), (44.0, 52.0, 63.0)),
+    "reddish": ((72.0, 94.0, 132.0), (50.0, 64.0, 93.0)),
+    "chalk": ((158.0, 170.0, 178.0), (112.0, 124.0, 134.0)),
+    "peat": ((40.0, 45.0, 54.0), (24.0, 27.0, 33.0)),
+    "clay": ((98.0, 106.0, 112.0), (66.0, 72.0, 78.0)),
+    "laterite": ((58.0, 92.0, 150.0), (40.0, 62.0, 104.0)),
+    "silt": ((120.0, 130.0, 138.0), (82.0, 90.0, 98.0)),
+}
+_PALETTES: tuple[tuple[BGR, BGR], ...] = tuple(SOIL_PALETTES[k] for k in ("loam", "sandy", "dark", "reddish"))
 
 _STONE_CELL_M = 0.10
 _STONE_SLOTS = 6
@@ -43,11 +50,17 @@ class SoilStyle:
         clod_size_m: Typical clod diameter in metres; larger → coarser, lumpier soil.
         clod_relief: Strength of the sun shading on clods (0 = flat soil, 0.5 = strong relief).
         grain: Amplitude of per-pixel grain (relative brightness).
-        stone_density_per_m2: Mean number of visible stones per m² (radius 1.5-9 mm).
+        stone_density_per_m2: Mean number of visible stones per m² (radius 1.5-9 mm times
+            ``stone_size_scale``; at most 600 per m²).
         residue_density_per_m2: Mean number of straw pieces / dead-leaf bits per m² (0 = none).
         sun_azimuth_rad: Direction towards the sun in the field frame (from +x towards +y); clods are
             lit from there and stones and plants cast their shadows away from it.
         seed: Seed of all noise and objects.
+        stone_size_scale: Factor on every stone's radius (> 1: coarser, stonier ground).
+        ridge_amplitude: Relative brightness modulation across the rows (raised beds: lighter ridges
+            under the rows, darker furrows between them); 0 = flat.
+        ridge_period_m: Distance between ridge crests across the rows (usually the row spacing).
+        ridge_offset_m: Field y of one ridge crest (usually a row).
     """
 
     dry_bgr: BGR = _PALETTES[0][0]
@@ -60,6 +73,10 @@ class SoilStyle:
     residue_density_per_m2: float = 0.0
     sun_azimuth_rad: float = 0.8
     seed: int = 0
+    stone_size_scale: float = 1.0
+    ridge_amplitude: float = 0.0
+    ridge_period_m: float = 0.3
+    ridge_offset_m: float = 0.0
 
     @staticmethod
     def random(rng: np.random.Generator, residue_density_per_m2: float = 0.0) -> SoilStyle:
@@ -139,6 +156,10 @@ def render_soil(style: SoilStyle, r0: int, c0: int, h: int, w: int, m_per_px: fl
     sl = (slice(mg, mg + h), slice(mg, mg + w))
     grain = pixel_noise(r0, c0, h, w, s + 4)
     lum = (1.0 + 0.07 * mid[sl]) * shade[sl] * (0.92 + 0.08 * height[sl]) * (1.0 + style.grain * grain)
+    if style.ridge_amplitude > 0:
+        y_m = (np.arange(r0, r0 + h, dtype=np.float64) * m_per_px - style.ridge_offset_m) / style.ridge_period_m
+        ridge = 1.0 + style.ridge_amplitude * np.cos(2.0 * math.pi * y_m)
+        lum = lum * ridge.astype(np.float32)[:, None]
     wet = wet[sl]
     out = cv2.merge([(d + (m - d) * wet) * lum for d, m in zip(style.dry_bgr, style.moist_bgr, strict=True)])
     if style.stone_density_per_m2 > 0:
@@ -200,7 +221,8 @@ def _blend_patch(
 def _draw_stones(canvas: NDArray[np.float32], style: SoilStyle, r0: int, c0: int, m_per_px: float) -> None:
     h, w = canvas.shape[:2]
     cell = _STONE_CELL_M / m_per_px
-    r_max = 0.009 / m_per_px
+    size = style.stone_size_scale
+    r_max = 0.009 * size / m_per_px
     lam = style.stone_density_per_m2 * _STONE_CELL_M**2
     rows, cols, par = _cell_objects(
         r0, c0, h, w, cell, r_max * 1.6 + 3, _STONE_SLOTS, min(lam / _STONE_SLOTS, 1.0), style.seed + 11
@@ -209,7 +231,7 @@ def _draw_stones(canvas: NDArray[np.float32], style: SoilStyle, r0: int, c0: int
     grey = np.array([128.0, 130.0, 132.0], dtype=np.float32)
     dry = np.asarray(style.dry_bgr, dtype=np.float32)
     for rr, cc, (ur, ua, ut, uc, ub) in zip(rows, cols, par, strict=True):
-        radius = 0.0015 / m_per_px * (6.0 ** (ur * ur))
+        radius = 0.0015 * size / m_per_px * (6.0 ** (ur * ur))
         if radius < 0.8:
             continue
         b = radius * (0.55 + 0.45 * ua)

@@ -107,6 +107,80 @@ def relocalize(
     return Relocalization(True, refined, count, runner, "")
 
 
+def register_local(
+    det_robot_m: NDArray[np.float64],
+    map_xy_field_m: NDArray[np.float64],
+    prior: Pose2D,
+    sigma_m: float,
+    search_radius_m: float,
+    tol_m: float = 0.02,
+    min_inliers: int = 3,
+    min_fraction: float = 0.5,
+    margin: float = 1.0,
+) -> Relocalization:
+    """Local search for the translation aligning detections with the map, weighted by a Gaussian prior.
+
+    Used when the motion since the last frame is uncertain but bounded (start of a run, fast motion, a few
+    missed frames). Every pairing of a detection with a map plant within *search_radius_m* of the prior
+    proposes a translation; each is scored by a soft count of the detections landing on map plants
+    (``exp(−d²/2 tol²)``) minus the prior's penalty ``½ (|t − prior| / sigma_m)²``, so of two equally
+    supported alignments the nearer to the prediction wins, and a far one must be clearly better. The best is
+    refined by two steps of weighted mean shift. Refused as ``"ambiguous"`` when a rival more than ``3 tol``
+    away scores within *margin* of the best, and as ``"weak"`` with too few inliers (within ``2 tol``).
+
+    Args:
+        det_robot_m: ``(K, 2)`` detection ground points, robot frame (unclipped boxes only).
+        map_xy_field_m: ``(M, 2)`` map plant positions, field frame.
+        prior: Predicted ``T_field_robot`` (its heading is kept).
+        sigma_m: Standard deviation (m) of the prediction's translation; larger → the prior matters less.
+        search_radius_m: Largest translation error considered.
+        tol_m: Expected distance (m) between a detection and its plant's mapped position; larger tolerates
+            noisier detectors and admits more rival alignments.
+        min_inliers: Fewest inliers to accept (every detection, when there are fewer).
+        min_fraction: Fewest inliers as a fraction of the detections to accept.
+        margin: Score margin (soft inliers) the best must keep over any rival.
+    """
+    K = len(det_robot_m)
+    if K < 2:
+        return Relocalization(False, prior, reason="too few detections")
+    centre = np.array([prior.x_m, prior.y_m])
+    q = Pose2D(0.0, 0.0, prior.yaw_rad).apply(det_robot_m)
+    near = np.flatnonzero(np.linalg.norm(map_xy_field_m - (centre + q.mean(axis=0)), axis=1)
+                          < search_radius_m + float(np.max(np.linalg.norm(q - q.mean(axis=0), axis=1))) + 0.1)
+    if len(near) == 0:
+        return Relocalization(False, prior, reason="no map nearby")
+    m = map_xy_field_m[near]
+    tree = cKDTree(m)
+    t = (m[None, :, :] - q[:, None, :]).reshape(-1, 2)
+    t = np.vstack([centre, t[np.linalg.norm(t - centre, axis=1) <= search_radius_m]])
+    d, _ = tree.query((q[None, :, :] + t[:, None, :]).reshape(-1, 2), distance_upper_bound=3.0 * tol_m)
+    d = d.reshape(len(t), K)
+    soft = np.where(np.isfinite(d), np.exp(-0.5 * (np.where(np.isfinite(d), d, 0.0) / tol_m) ** 2), 0.0)
+    penalty = 0.5 * (np.linalg.norm(t - centre, axis=1) / max(sigma_m, 1e-6)) ** 2
+    score = soft.sum(axis=1) - penalty
+    k = int(np.argmax(score))
+    best = t[k]
+    for _ in range(2):  # mean shift towards the matched plants
+        dd, idx = tree.query(q + best, distance_upper_bound=3.0 * tol_m)
+        ok = np.isfinite(dd)
+        if not ok.any():
+            break
+        w = np.exp(-0.5 * (dd[ok] / tol_m) ** 2)
+        best = best + ((m[idx[ok]] - (q[ok] + best)) * w[:, None]).sum(axis=0) / w.sum()
+    dd, idx = tree.query(q + best, distance_upper_bound=2.0 * tol_m)
+    inl = np.isfinite(dd)
+    n_in = int(inl.sum())
+    far = np.linalg.norm(t - best, axis=1) > 3.0 * tol_m
+    runner = float(score[far].max()) if far.any() else -np.inf
+    best_score = float(score[k])
+    if n_in < max(min(min_inliers, K), math.ceil(min_fraction * K)):  # a view of two plants needs both
+        return Relocalization(False, prior, n_in, int(max(runner, 0)), "weak")
+    if runner > best_score - margin:
+        return Relocalization(False, prior, n_in, int(max(runner, 0)), "ambiguous")
+    return Relocalization(True, Pose2D(float(best[0]), float(best[1]), prior.yaw_rad), n_in,
+                          int(max(runner, 0)), "")
+
+
 def relocalize_any_heading(
     det_robot_m: NDArray[np.float64],
     map_xy_field_m: NDArray[np.float64],
