@@ -21,7 +21,8 @@ from pathlib import Path
 
 import cv2
 
-from rowsight.sim.topdown import SCENARIOS, TopDownSimulator, describe_look, random_look, write_sequence
+from rowsight.sim.registry import SIMULATORS
+from rowsight.sim.topdown import SCENARIOS, TopDownSimConfig, describe_look, random_look, write_sequence
 from rowsight.sim.topdown.plants import CROP_SPECIES
 
 
@@ -37,10 +38,10 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="keep the written sequence here")
     args = ap.parse_args()
     cv2.setNumThreads(args.threads)
-    cfg = TopDownSimulator().config if args.look_seed is None else random_look(args.look_seed)
+    cfg = TopDownSimConfig() if args.look_seed is None else random_look(args.look_seed)
     if args.crop is not None:
         cfg = dataclasses.replace(cfg, crop=args.crop)
-    sim = TopDownSimulator.from_config(cfg)
+    sim = SIMULATORS.build("topdown", cfg)
 
     t0 = time.perf_counter()
     run = sim.run(args.scenario, seed=args.seed, frames=args.frames)

@@ -98,6 +98,15 @@ SECTIONS: tuple[Section, ...] = (
         "speed.md",
     ),
     Section(
+        "Spray pipeline speed against decoding its frames",
+        "python bench/spray_speed.py --frames 300 --markdown bench/results/spray_speed.md "
+        "--json bench/results/spray_speed.json",
+        "The whole `rowsight spray` pipeline (crops detector on the images, fieldmap with image ego-motion, "
+        "planner, treatment session with a SQLite ledger, simulated valves) against merely reading and decoding "
+        "the same JPEG frames, in the same run; each stage's time from the single-thread run.",
+        "spray_speed.md",
+    ),
+    Section(
         "Detector speed",
         "taskset -c 1 python bench/bench_detector.py --frames 500 > bench/results/detector_speed.log; "
         "taskset -c 1 python bench/bench_detector.py --frames 500 --set box_threshold=mask "
@@ -211,6 +220,15 @@ def _cwfid_rows(d: dict[str, Any]) -> list[str]:
             f"B {ours['mean_iou_split_b']:.3f}) | {ref} |"]
 
 
+def _spray_speed_rows(d: dict[str, Any]) -> list[str]:
+    stages = d.get("stage_ms_per_frame", {})
+    top = sorted(stages.items(), key=lambda kv: -kv[1])[:3]
+    where = ", ".join(f"{k} {v:.1f}" for k, v in top)
+    return [f"| Spray pipeline speed, {d['width_px']}×{d['height_px']} JPEG frames | {d['frames']} frames | "
+            f"{d['pipeline_ms_per_frame']:.1f} ms/frame = **{d['ratio']:.2f}×** decode-only speed (target ≥ 0.5×; "
+            f"largest stages, ms/frame: {where}) | decode only: {d['decode_only_ms_per_frame']:.1f} ms/frame |"]
+
+
 def _golden_rows() -> list[str]:
     if not GOLDEN.is_file():
         return []
@@ -225,7 +243,8 @@ def readme_block() -> str:
     """The README's results table, from the benches' JSON outputs."""
     rows: list[str] = []
     for name, fn in (("lettucemot.json", _lettucemot_rows), ("sim_tracking.json", _sim_rows),
-                     ("spray_eval.json", _spray_rows), ("cwfid.json", _cwfid_rows)):
+                     ("spray_eval.json", _spray_rows), ("cwfid.json", _cwfid_rows),
+                     ("spray_speed.json", _spray_speed_rows)):
         d = _load(name)
         if d is not None:
             rows += fn(d)

@@ -17,8 +17,7 @@ which must not go into rowsight's own environment (it would fight ``opencv-pytho
     /tmp/peers-venv/bin/pip install --upgrade pip
     /tmp/peers-venv/bin/pip install trackers==2.6.1       # pulls opencv-python, supervision, scipy
     /tmp/peers-venv/bin/pip install --no-deps -e .         # rowsight itself (keeps opencv-python's cv2)
-    /tmp/peers-venv/bin/pip install typer                  # rowsight's remaining runtime need
-    /tmp/peers-venv/bin/pip install --no-deps trackeval==1.3.0   # for the metrics (rowsight.eval.mot)
+    /tmp/peers-venv/bin/pip install typer rich pyyaml motrics   # rowsight's remaining runtime needs (metrics: motrics)
     /tmp/peers-venv/bin/python -c "import trackers, cv2, rowsight"
 
 ``pip check`` then reports that rowsight wants ``opencv-python-headless``: harmless, ``opencv-python``
@@ -223,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
                     m = evaluate_mot(gt, run.records, num_frames=gt.max_frame())
                     r.update(hota=m.hota, idf1=m.idf1, idsw=m.idsw, duplicates=m.spray.duplicates,
                              deta=m.deta, assa=m.assa)
-                except Exception as exc:  # TrackEval missing: latency only
+                except Exception as exc:  # metrics backend missing: latency only
                     status[name] = f"ok (no metrics: {exc})"
             rows.setdefault(name, []).append(r)
     keys = ["hota", "idf1", "idsw", "duplicates", "ids", "median_ms", "p99_ms"]

@@ -195,13 +195,14 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     from rowsight.detect.base import create_detector
     from rowsight.eval.mot import evaluate_mot
     from rowsight.io.mot import detections_to_mot, tracks_to_mot, write_mot
-    from rowsight.sim.topdown import TopDownSimulator, describe_look, gt_records, random_look, write_sequence
+    from rowsight.sim.registry import SIMULATORS
+    from rowsight.sim.topdown import describe_look, gt_records, random_look, write_sequence
     from rowsight.track.base import create_tracker
 
     t0, c0 = time.perf_counter(), time.process_time()
     sc, look, seed = job["scenario"], job["look"], job["seed"]
     cfg = random_look(look)
-    sim = TopDownSimulator.from_config(cfg)
+    sim = SIMULATORS.build("topdown", cfg)
     run = sim.run(sc, seed=seed)
     natural = len(run)
     capped = job["max_frames"] is not None and natural > job["max_frames"]

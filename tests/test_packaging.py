@@ -1,9 +1,11 @@
-"""The install keeps OpenCV headless, and TrackEval runs without the GUI/plotting packages its wheel asks for.
+"""The install keeps OpenCV headless; the MOT metrics need nothing beyond it; TrackEval, the reference, runs
+without the GUI/plotting packages its wheel asks for.
 
-TrackEval 1.3.0's wheel requires ``opencv-python`` (the GUI build: it needs libGL and installs its own
-``cv2`` over ``opencv-python-headless``), ``matplotlib`` and ``pycocotools``. The HOTA, CLEAR and Identity
-metrics import none of them, so the README installs TrackEval with ``pip install --no-deps``. These tests
-fail if any install step lets the GUI build in.
+The metrics come from ``motrics`` (a dependency: numpy only). TrackEval 1.3.0, which the parity tests
+compare against, is no dependency: every release's wheel requires ``opencv-python`` (the GUI build: it
+needs libGL and installs its own ``cv2`` over ``opencv-python-headless``), ``matplotlib`` and
+``pycocotools``, none of which its HOTA, CLEAR and Identity metrics import; CI installs it aside with
+``pip install --no-deps --target``. These tests fail if any install step lets the GUI build in.
 """
 
 from __future__ import annotations
@@ -96,10 +98,16 @@ def test_cv2_has_no_gui_backend() -> None:
 
 
 def test_rowsight_never_requires_gui_opencv() -> None:
-    """No extra of rowsight (dev, eval, …) may pull the GUI build back in."""
+    """No extra of rowsight (dev, postgres, …) may pull the GUI build back in, nor TrackEval (which does)."""
     reqs = metadata.requires("rowsight") or []
     names = {re.match(r"[A-Za-z0-9._-]+", r).group(0).lower().replace("_", "-") for r in reqs}  # type: ignore[union-attr]
-    assert names.isdisjoint(GUI_DISTRIBUTIONS), sorted(names)
+    assert names.isdisjoint({*GUI_DISTRIBUTIONS, "trackeval"}), sorted(names)
+
+
+def test_mot_metrics_are_a_plain_dependency() -> None:
+    """``pip install .`` alone gives ``rowsight eval mot``: motrics is required, not an extra."""
+    reqs = [r for r in metadata.requires("rowsight") or [] if r.lower().startswith("motrics")]
+    assert reqs and all("extra ==" not in r for r in reqs), reqs
 
 
 BLOCKED_RUN = r"""
@@ -125,13 +133,26 @@ from rowsight.io.mot import MotRecords
 f = np.arange(1, 11)
 boxes = np.column_stack([f * 10.0, f * 5.0, f * 10.0 + 40, f * 5.0 + 40])
 gt = MotRecords(f, np.ones(10), boxes, np.ones(10))
-m = evaluate_mot(gt, MotRecords(f, np.full(10, 7), boxes, np.ones(10)))
+m = evaluate_mot(gt, MotRecords(f, np.full(10, 7), boxes, np.ones(10)), backend="trackeval")
 assert m.hota == 100 and m.idf1 == 100, m
 assert not {"matplotlib", "pycocotools"} & {k.split(".")[0] for k in sys.modules}
 print("TRACKEVAL-OK")
 """
 
+DEFAULT_RUN = BLOCKED_RUN.replace("import trackeval ", "pass             ").replace(
+    "from trackeval.metrics import CLEAR, HOTA, Identity", "").replace(
+    'Block({"cv2", "matplotlib", "pycocotools"})', 'Block({"cv2", "matplotlib", "pycocotools", "trackeval"})'
+).replace(', backend="trackeval")', ")").replace("TRACKEVAL-OK", "DEFAULT-OK")
 
+
+def test_default_metrics_need_no_trackeval_gui_or_plotting_packages() -> None:
+    """The default backend scores with TrackEval, matplotlib and pycocotools all unimportable."""
+    run = subprocess.run([sys.executable, "-c", DEFAULT_RUN], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.strip().endswith("DEFAULT-OK"), run.stdout[-2000:]
+
+
+@pytest.mark.trackeval
 @pytest.mark.skipif(importlib.util.find_spec("trackeval") is None, reason="TrackEval not installed")
 def test_trackeval_metrics_run_without_gui_and_plotting_packages() -> None:
     run = subprocess.run([sys.executable, "-c", BLOCKED_RUN], capture_output=True, text=True, timeout=120)

@@ -1,6 +1,7 @@
 """bench/RESULTS.md says only what the benchmark commands wrote: it is generated from bench/results/."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -10,7 +11,11 @@ def _make_results():
     spec = importlib.util.spec_from_file_location("make_results", ROOT / "bench" / "make_results.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    sys.modules["make_results"] = mod  # dataclasses resolve string annotations through sys.modules
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.modules.pop("make_results", None)
     return mod
 
 

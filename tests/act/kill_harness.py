@@ -3,8 +3,10 @@
 Used by ``tests/act/test_spray_kill.py`` (30 kills, in CI) and ``bench/spray_faults.py`` (more). Each kill
 waits until the run has committed a randomly chosen frame (read from the ledger, read-only), sleeps a random
 few milliseconds more so the kill lands anywhere in a frame's work (detecting, tracking, mid-transaction,
-sending valve commands), then sends SIGKILL. At the end the run is completed and compared with an
-uninterrupted run of the same sequence.
+sending valve commands), then sends SIGKILL. Frames are grouped into commits (a valve command always commits
+first), so the random extra wait spans a commit group: a kill lands anywhere in a group, and the resumed
+process redoes the group's frames. At the end the run is completed and compared with an uninterrupted run of
+the same sequence.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from rowsight.act.ledger import open_ledger
+from rowsight.act.session import CommitGrouping
 from rowsight.apps.spray import run_spray
 
 
@@ -37,6 +40,8 @@ class KillReport:
     check_ok: bool = False
     problems: tuple[str, ...] = ()
     seconds: float = 0.0
+    frames: int = 0
+    reference_commits: int = 0
 
 
 def _last_frame(db: Path, run: str) -> int:
@@ -54,8 +59,19 @@ def _last_frame(db: Path, run: str) -> int:
     return -1 if row is None or row[0] is None else int(row[0])
 
 
-def _spray_cmd(seq: Path, url: str, out: Path, run: str) -> list[str]:
-    return [sys.executable, "-m", "rowsight", "spray", str(seq), "--ledger", url, "--out", str(out), "--run", run]
+def _spray_cmd(seq: Path, url: str, out: Path, run: str, commit_frames: int) -> list[str]:
+    return [sys.executable, "-m", "rowsight", "spray", str(seq), "--ledger", url, "--out", str(out), "--run", run,
+            "--commit-frames", str(commit_frames)]
+
+
+def _commits(db: Path, run: str) -> int:
+    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+    try:
+        row = con.execute("SELECT COUNT(*) FROM frames f JOIN runs r ON r.run_id = f.run_id WHERE r.name = ?",
+                          (run,)).fetchone()
+    finally:
+        con.close()
+    return int(row[0])
 
 
 def _snapshot(url: str, run: str) -> tuple[list[tuple], list[tuple], dict[int, tuple[float, float]], bool, tuple]:
@@ -69,32 +85,38 @@ def _snapshot(url: str, run: str) -> tuple[list[tuple], list[tuple], dict[int, t
     return tr, ev, plants, rep.ok, rep.problems
 
 
-def kill_and_resume(seq: Path, work: Path, kills: int = 30, seed: int = 0, max_wait_s: float = 120.0) -> KillReport:
-    """Kill a spray run *kills* times at random frames, finish it, and compare with an uninterrupted run."""
+def kill_and_resume(seq: Path, work: Path, kills: int = 30, seed: int = 0, max_wait_s: float = 120.0,
+                    commit_frames: int = 30, max_delay_s: float = 0.3) -> KillReport:
+    """Kill a spray run *kills* times at random frames, finish it, and compare with an uninterrupted run.
+
+    Args:
+        commit_frames: ``--commit-frames`` of every run (frames per ledger commit at most).
+        max_delay_s: The random wait after the target frame was committed is uniform in [0, max_delay_s].
+    """
     t0 = time.perf_counter()
     work.mkdir(parents=True, exist_ok=True)
     ref_url = f"sqlite:///{work / 'reference.db'}"
-    run_spray(seq, ref_url, work / "reference", run_name="bf")
+    run_spray(seq, ref_url, work / "reference", run_name="bf", grouping=CommitGrouping(max_frames=commit_frames))
     db = work / "killed.db"
     url = f"sqlite:///{db}"
     n = int(next(line.split("=", 1)[1] for line in (seq / "seqinfo.ini").read_text().splitlines()
                  if line.lower().startswith("seqlength")))
     rng = np.random.default_rng(seed)
     targets = sorted(rng.choice(np.arange(1, n), size=min(kills, n - 1), replace=False).tolist())
-    report = KillReport(kills=len(targets))
+    report = KillReport(kills=len(targets), frames=n, reference_commits=_commits(work / "reference.db", "bf"))
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     for target in targets:
-        proc = subprocess.Popen(_spray_cmd(seq, url, work / "killed", "bf"), stdout=subprocess.DEVNULL,
+        proc = subprocess.Popen(_spray_cmd(seq, url, work / "killed", "bf", commit_frames), stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, env=env)
         deadline = time.monotonic() + max_wait_s
         while proc.poll() is None and _last_frame(db, "bf") < target and time.monotonic() < deadline:
             time.sleep(0.002)
-        time.sleep(float(rng.uniform(0.0, 0.03)))
+        time.sleep(float(rng.uniform(0.0, max_delay_s)))
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
         proc.wait()
         report.kill_frames.append(_last_frame(db, "bf"))
-    done = subprocess.run(_spray_cmd(seq, url, work / "killed", "bf"), capture_output=True, text=True)
+    done = subprocess.run(_spray_cmd(seq, url, work / "killed", "bf", commit_frames), capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"final resume failed: {done.stderr.strip().splitlines()[-1:]}")
     ref = _snapshot(ref_url, "bf")

@@ -29,7 +29,7 @@ def test_is_a_ledger_and_creates_its_schema(ledger: Ledger) -> None:
     assert isinstance(ledger, Ledger)
     report = ledger.check()
     assert report.ok, report.problems
-    assert report.counts["schema_version"] == 1
+    assert report.counts["schema_version"] == 2
     assert report.counts["runs"] == report.counts["treatments"] == 0
 
 
@@ -41,20 +41,25 @@ def test_exactly_once_per_kind_per_field(ledger: Ledger) -> None:
     # The same run, a frame later (robot reversed over the plant): rejected, not raised.
     res = ledger.commit(frame_commit(a.run_id, 1, claims=(claim(a.run_id, 1, 1),)))
     assert res.claimed == () and res.rejected == (1,)
-    # Another run in the same field: rejected. Another kind: allowed.
+    # Another run in the same field, over the same plant (its own tracker id 7, at plant 2's position):
+    # rejected. Another kind: allowed.
     b = ledger.open_run("pass-b", field="north")
-    res = ledger.commit(frame_commit(b.run_id, 0, claims=(claim(b.run_id, 2, 0), claim(b.run_id, 2, 0, "fertilize"))))
-    assert res.claimed == (2,) and res.rejected == (2,)
-    assert ledger.treated_ids("north", "spray") == {1, 2}
-    assert ledger.treated_ids("north", "fertilize") == {2}
+    res = ledger.commit(frame_commit(b.run_id, 0, plants=(plant(7, x=0.6),),
+                                     claims=(claim(b.run_id, 7, 0), claim(b.run_id, 7, 0, "fertilize"))))
+    assert res.claimed == (7,) and res.rejected == (7,)
+    assert ledger.treated_ids("north", "spray", run_id=a.run_id) == {1, 2}
+    assert ledger.treated_ids("north", "spray", run_id=b.run_id) == {7}  # treated by run a at its position
+    assert ledger.treated_ids("north", "fertilize", run_id=b.run_id) == {7}
+    assert ledger.treated_ids("north", "fertilize", run_id=a.run_id) == {2}
     # Another field has its own plants.
     c = ledger.open_run("pass-a", field="south")
     res = ledger.commit(frame_commit(c.run_id, 0, plants=(plant(1),), claims=(claim(c.run_id, 1, 0),)))
     assert res.claimed == (1,)
-    assert ledger.is_treated("north", 1, "spray") and ledger.is_treated("south", 1, "spray")
-    assert not ledger.is_treated("south", 1, "fertilize") and not ledger.is_treated("north", 3, "spray")
+    assert ledger.is_treated("north", 1, "spray", run_id=a.run_id) and ledger.is_treated("south", 1, "spray")
+    assert not ledger.is_treated("south", 1, "fertilize") and not ledger.is_treated("north", 3, "spray", a.run_id)
+    assert ledger.is_treated("north", 7, "spray")  # the field's current run is b
     assert [(t.plant_id, t.kind, t.run_id) for t in ledger.treatments(field="north")] == [
-        (1, "spray", a.run_id), (2, "spray", a.run_id), (2, "fertilize", b.run_id)]
+        (1, "spray", a.run_id), (2, "spray", a.run_id), (7, "fertilize", b.run_id)]
     assert ledger.check().ok
 
 
@@ -153,14 +158,14 @@ def test_valves_move_only_for_plants_this_run_claimed(ledger: Ledger) -> None:
     assert sorted(t.status for t in ledger.treatments()) == ["sprayed", "sprayed"]
     # A claim refused in the same commit drops that plant's events (they must not be sent).
     other = ledger.open_run("other")
-    res = ledger.commit(frame_commit(other.run_id, 0, claims=(claim(other.run_id, 1, 0),),
+    res = ledger.commit(frame_commit(other.run_id, 0, plants=(plant(1),), claims=(claim(other.run_id, 1, 0),),
                                      events=(valve(0, 1, "open"),), status_updates=((1, "spray", "sprayed"),)))
     assert res.rejected == (1,) and res.dropped_events == (valve(0, 1, "open"),)
     assert ledger.valve_events(other.run_id) == []
     # Another run cannot move valves or statuses for this run's claim.
     with pytest.raises(InputError, match="this run claimed"):
         ledger.commit(frame_commit(other.run_id, 1, events=(valve(1, 1, "open"),)))
-    with pytest.raises(InputError, match=f"belongs to run {r.run_id}"):
+    with pytest.raises(InputError, match=f"no 'spray' treatment of plant 1 in run {other.run_id}"):
         ledger.commit(frame_commit(other.run_id, 1, status_updates=((1, "spray", "failed"),)))
     assert ledger.check().ok
 

@@ -16,11 +16,12 @@ _TREATMENT_ROW = (
 # name: (statements for both, sqlite-only first, postgres-only first, a problem line must contain)
 DAMAGE = {
     "duplicate-treatment": (("DROP INDEX treatments_once", _TREATMENT_ROW), (), (),
-                            "plant 1 in field 'default' has 2 'spray' treatments"),
+                            "plant 1 of run 1 in field 'default' has 2 'spray' treatments"),
     "unique-index-dropped": (("DROP INDEX treatments_once",), (), (), "schema objects missing: treatments_once"),
     "treated-plant-missing": (("DELETE FROM plants WHERE plant_id = 2",), (),
                               ("ALTER TABLE treatments DROP CONSTRAINT treatments_plant_fk",),
-                              "'spray' treatment of plant 2 in field 'default': the plant is not in the ledger"),
+                              "'spray' treatment of plant 2 of run 1 in field 'default': the plant is not in "
+                              "the ledger"),
     "treatment-frame-missing": (("UPDATE treatments SET frame = 99 WHERE plant_id = 2",), (),
                                 ("ALTER TABLE treatments DROP CONSTRAINT treatments_frame_fk",),
                                 "names frame 99 of run 1, which was never committed"),
@@ -41,7 +42,7 @@ DAMAGE = {
                        ("ALTER TABLE treatments DROP CONSTRAINT treatments_status",),
                        "1 treatment(s) with unknown status 'maybe'"),
     "schema-version": (("UPDATE meta SET value = '7' WHERE key = 'schema_version'",), (), (),
-                       "schema version '7', expected 1"),
+                       "schema version '7', expected 2"),
     "table-dropped": (("DROP TABLE checkpoints",), (), (), "schema objects missing: checkpoints"),
 }
 
@@ -62,7 +63,7 @@ def healthy(led: Ledger) -> int:
 def test_counts_of_a_healthy_ledger(ledger_url: str) -> None:
     with open_ledger(ledger_url) as led:
         assert healthy(led) == 1
-        assert led.check().counts == {"schema_version": 1, "runs": 1, "frames": 5, "plants": 3, "treatments": 2,
+        assert led.check().counts == {"schema_version": 2, "runs": 1, "frames": 5, "plants": 3, "treatments": 2,
                                       "planned": 1, "sprayed": 1, "failed": 0, "valve_events": 2, "open_valves": 0}
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from rowsight.act.ledger import Ledger, PlantRecord, export_treatments, open_ledger
 from rowsight.act.ledger import export as export_mod
-from rowsight.core.errors import InputError
+from rowsight.core.errors import InputError, RowsightError
 from tests.act.conftest import claim, frame_commit, plant, spray
 
 
@@ -74,10 +74,11 @@ def test_export_replaces_atomically_and_a_failed_write_keeps_the_old_file(
 
     def broken_fsync(fd: int) -> None:
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(export_mod.os, "fsync", broken_fsync)
+    monkeypatch.setattr(os, "fsync", broken_fsync)
     before = out.read_bytes()
-    with pytest.raises(OSError):
+    with pytest.raises(RowsightError, match="No space left on device") as info:
         export_treatments(ledger, out, fmt="geojson")
+    assert str(info.value).startswith(f"{out}: ") and ".tmp" not in str(info.value)
     assert out.read_bytes() == before and sorted(os.listdir(folder)) == ["t.csv"]
 
 

@@ -116,15 +116,18 @@ def test_a_valve_latency_the_planner_does_not_know_shows_in_the_evaluation(bf_se
 def test_a_resumed_run_has_no_partial_record_of_valve_times(bf_sequence, tmp_path):
     url, out = f"sqlite:///{tmp_path / 'l.db'}", tmp_path / "out"
 
-    def crash(frame: int) -> None:
-        if frame == 60:
+    crashed_at: list[int] = []
+
+    def crash(frame: int) -> None:  # the first commit at or after frame 60 (frames are grouped into commits)
+        if frame >= 60:
+            crashed_at.append(frame)
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         run_spray(bf_sequence, url, out, after_commit=crash)
     (out / "valve_actual.csv").write_text("left by an earlier run\n")
     res = run_spray(bf_sequence, url, out)
-    assert res.resumed_from == 60
+    assert res.resumed_from == crashed_at[0]
     assert not (out / "valve_actual.csv").exists()  # this invocation's driver saw only part of the run
     assert evaluate_spray_run(bf_sequence, out / "valve_events.csv").valve_times == "intended"
     with pytest.raises(InputError, match=r"valve_actual\.csv"):

@@ -1,4 +1,8 @@
-"""Spray once, even when the process is killed with SIGKILL at 30 random points and restarted each time."""
+"""Spray once, even when the process is killed with SIGKILL at 30 random points and restarted each time.
+
+Frames are grouped into ledger commits (a valve command always commits first): the kills land anywhere in a
+group, and the resumed run still records exactly what the uninterrupted run records. The in-process check of
+interruptions at chosen frames inside groups is ``tests/act/test_session.py``."""
 
 import pytest
 
@@ -24,5 +28,7 @@ def test_thirty_kills_lose_nothing_and_spray_nothing_twice(sequence, tmp_path):
     assert rep.treatments_match
     assert rep.events_match
     assert rep.plants_match
-    # the kills were spread over the run, not all before it started or after it ended
-    assert len(set(rep.kill_frames)) >= 20
+    # the commits were grouped (far fewer commits than frames), and the kills spread over the run's commits,
+    # not all before it started or after it ended
+    assert rep.reference_commits < rep.frames / 3
+    assert len(set(rep.kill_frames)) >= min(20, rep.reference_commits // 3)

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from rowsight.act.registry import PLANNERS
 from rowsight.act.spray import Boom, Nozzle, SprayPlanner, SprayPlannerConfig, default_boom
 from rowsight.core.config import config_defaults, constructor_defaults, from_mapping
 from rowsight.core.errors import InputError
@@ -309,7 +310,7 @@ def test_config_mirrors_the_constructor() -> None:
     ctor.pop("boom")
     assert list(ctor.items()) == list(config_defaults(SprayPlannerConfig).items())
     cfg = from_mapping(SprayPlannerConfig, {"margin_m": 0.02, "treat_once": False})
-    pl = SprayPlanner.from_config(BOOM, cfg)
+    pl = PLANNERS.build("spray", cfg, boom=BOOM)
     assert pl.config == cfg
 
 

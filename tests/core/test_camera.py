@@ -28,10 +28,12 @@ def test_pixel_ground_round_trip(dist, yaw):
 
 
 def test_tilted_camera_ray_above_horizon_is_nan():
-    # camera looking forward and horizontally: upper half of the image sees the sky
-    R = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    # camera looking forward, 20° below the horizon: the top rows of the image see the sky
+    R_forward = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    c, s = np.cos(np.radians(20.0)), np.sin(np.radians(20.0))
+    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]) @ R_forward
     cam = Camera(CameraIntrinsics(640, 480, 500, 500, 319.5, 239.5), Transform3D(R, [0, 0, 1.0]))
-    g = cam.pixel_to_ground([[320, 100], [320, 400]])
+    g = cam.pixel_to_ground([[320, 5], [320, 400]])
     assert np.isnan(g[0]).all()
     assert g[1, 0] > 0  # in front of the robot
 

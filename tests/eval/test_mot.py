@@ -1,8 +1,10 @@
-"""TrackEval wrapper: HOTA/CLEAR/Identity on MotRecords, bad input, agreement with TrackEval's own route."""
+"""MOT metrics: HOTA/CLEAR/Identity on MotRecords, bad input, backends, agreement with TrackEval's own route.
+
+The parity of every score with TrackEval on more sequences is in ``test_mot_parity.py``.
+"""
 
 from __future__ import annotations
 
-import importlib.util
 import logging
 import sys
 from pathlib import Path
@@ -12,8 +14,9 @@ import pytest
 
 from rowsight.core.errors import InputError, RowsightError
 from rowsight.eval.mot import COMBINED, MotMetrics, evaluate_mot, evaluate_mot_paths
-from rowsight.io.mot import MotRecords, SeqInfo, read_mot, write_mot, write_seqinfo
+from rowsight.io.mot import MotRecords, SeqInfo, format_mot_rows, read_mot, write_mot, write_seqinfo
 from tests.conftest import shared_data
+from tests.eval.test_mot_parity import needs_trackeval
 from tests.eval.test_spray_once import (
     ALL,
     HANDOVER_GT,
@@ -24,11 +27,6 @@ from tests.eval.test_spray_once import (
     TWO,
     plant,
     records,
-)
-
-needs_trackeval = pytest.mark.skipif(
-    importlib.util.find_spec("trackeval") is None,
-    reason="TrackEval not installed (pip install --no-deps trackeval==1.3.0)",
 )
 
 PERFECT = plant(11, 100, ALL) + plant(12, 300, ALL)
@@ -52,7 +50,6 @@ def value(m: MotMetrics, key: str) -> float:
     return getattr(m, key) if hasattr(m, key) else getattr(m.spray, key)
 
 
-@needs_trackeval
 @pytest.mark.parametrize("name", list(CASES))
 def test_metrics_table(name: str) -> None:
     gt_rows, tr_rows, expected = CASES[name]
@@ -61,7 +58,6 @@ def test_metrics_table(name: str) -> None:
     assert m.num_gt_ids == 2 and m.num_frames == 20
 
 
-@needs_trackeval
 def test_reentry_lowers_association_not_detection() -> None:
     m = evaluate_mot(records(REENTRY_GT), records(REENTRY_TR))
     assert m.deta == pytest.approx(100)
@@ -69,7 +65,6 @@ def test_reentry_lowers_association_not_detection() -> None:
     assert m.spray.ids_per_plant[1] == [11, 21]
 
 
-@needs_trackeval
 def test_as_dict_is_flat_scores_with_nested_spray() -> None:
     d = evaluate_mot(records(TWO), records(PERFECT)).as_dict()
     assert {"hota", "deta", "assa", "assre", "asspr", "loca", "mota", "motp", "idf1", "idp", "idr", "idsw",
@@ -93,7 +88,6 @@ def with_rows(rows: list[tuple[float, ...]], *extra: tuple[float, ...]) -> MotRe
     ],
     ids=["repeated gt row", "repeated tracker row", "tracker frames past the end", "detection row in tracks"],
 )
-@needs_trackeval
 def test_bad_rows_warn_and_leave_result_unchanged(gt, tracks, warning, caplog) -> None:
     clean = evaluate_mot(records(TWO), records(SWITCH))
     with caplog.at_level(logging.WARNING, logger="rowsight.eval.mot"):
@@ -102,7 +96,6 @@ def test_bad_rows_warn_and_leave_result_unchanged(gt, tracks, warning, caplog) -
     assert m == clean
 
 
-@needs_trackeval
 def test_duplicate_gt_row_in_file_is_warned_by_reader(tmp_path, caplog) -> None:
     gt = with_rows(TWO, (5, 1, 130, 85))
     write_mot(tmp_path / "gt.txt", gt, kind="gt")
@@ -112,7 +105,6 @@ def test_duplicate_gt_row_in_file_is_warned_by_reader(tmp_path, caplog) -> None:
     assert m == evaluate_mot(records(TWO), records(SWITCH))
 
 
-@needs_trackeval
 def test_empty_tracker_file_gives_zeros(tmp_path) -> None:
     (tmp_path / "empty.txt").write_text("")
     m = evaluate_mot(records(TWO), read_mot(tmp_path / "empty.txt"))
@@ -120,7 +112,6 @@ def test_empty_tracker_file_gives_zeros(tmp_path) -> None:
     assert m.spray.missed == m.spray.plants == 2
 
 
-@needs_trackeval
 def test_non_plant_and_zero_marked_gt_rows_are_dropped(caplog) -> None:
     a, b = records(TWO), records(plant(3, 500, ALL))
     n = len(b)
@@ -136,7 +127,6 @@ def test_non_plant_and_zero_marked_gt_rows_are_dropped(caplog) -> None:
     assert m.num_gt_ids == 2 and m.hota == pytest.approx(100)
 
 
-@needs_trackeval
 def test_num_frames_counts_empty_frames_and_extends_for_gt(caplog) -> None:
     assert evaluate_mot(records(TWO), records(PERFECT), num_frames=30).num_frames == 30
     with caplog.at_level(logging.WARNING, logger="rowsight.eval.mot"):
@@ -146,19 +136,95 @@ def test_num_frames_counts_empty_frames_and_extends_for_gt(caplog) -> None:
         evaluate_mot(records(TWO), records(PERFECT), num_frames=-1)
 
 
-def test_missing_trackeval_is_a_one_line_rowsight_error(monkeypatch) -> None:
+@pytest.mark.parametrize(
+    ("backend", "modules", "hint"),
+    [
+        ("trackeval", ["trackeval"], r"pip install --no-deps trackeval==1\.3\.0"),
+        ("motrics", ["motrics", "motrics.compat", "motrics.compat.trackeval"], r"pip install \."),
+    ],
+)
+def test_missing_backend_is_a_one_line_rowsight_error(monkeypatch, tmp_path, backend, modules, hint) -> None:
+    for mod in modules:
+        monkeypatch.setitem(sys.modules, mod, None)
+    with pytest.raises(RowsightError, match=hint) as info:
+        evaluate_mot(records(TWO), records(PERFECT), backend=backend)
+    assert "\n" not in str(info.value) and repr(backend) in str(info.value)
+    write_mot(tmp_path / "gt.txt", records(TWO), kind="gt")
+    with pytest.raises(RowsightError, match=hint):
+        evaluate_mot_paths(tmp_path / "gt.txt", tmp_path / "gt.txt", backend=backend)
+
+
+def test_unknown_backend_is_an_input_error() -> None:
+    with pytest.raises(InputError, match="one of motrics, trackeval, got 'hota'"):
+        evaluate_mot(records(TWO), records(PERFECT), backend="hota")
+
+
+def test_default_backend_needs_no_trackeval(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "trackeval", None)
-    with pytest.raises(RowsightError, match=r"pip install --no-deps trackeval==1\.3\.0") as info:
-        evaluate_mot(records(TWO), records(PERFECT))
-    assert "\n" not in str(info.value)
+    assert evaluate_mot(records(TWO), records(SWITCH)).idsw == 1
 
 
 @needs_trackeval
 def test_trackeval_prints_nothing(monkeypatch, capsys) -> None:
     for mod in [m for m in sys.modules if m == "trackeval" or m.startswith("trackeval.")]:
         monkeypatch.delitem(sys.modules, mod)  # re-import: its __init__ prints about pycocotools
+    evaluate_mot(records(TWO), records(SWITCH), backend="trackeval")
+    assert capsys.readouterr().out == ""
+
+
+def test_motrics_prints_nothing(capsys) -> None:
     evaluate_mot(records(TWO), records(SWITCH))
     assert capsys.readouterr().out == ""
+
+
+# ---- hostile tracker files: detections instead of tracks, mixed column counts -------------------------------
+
+def test_tracks_with_only_negative_ids_are_refused_naming_the_file(tmp_path) -> None:
+    write_mot(tmp_path / "seq" / "gt" / "gt.txt", records(TWO), kind="gt")
+    write_mot(tmp_path / "det.txt", records(PERFECT), kind="det")  # every id -1
+    with pytest.raises(InputError, match=r"det\.txt: expected tracker rows with track ids >= 0, got a negative "
+                                         r"id on all 40 rows \(a detection file\?") as info:
+        evaluate_mot_paths(tmp_path / "seq", tmp_path / "det.txt")
+    assert "\n" not in str(info.value)
+    dets = MotRecords(records(PERFECT).frame, np.full(40, -1), records(PERFECT).xyxy, np.ones(40))
+    with pytest.raises(InputError, match="plot-7 tracks: expected tracker rows with track ids >= 0"):
+        evaluate_mot(records(TWO), dets, name="plot-7")
+
+
+def test_some_negative_ids_are_ignored_with_a_warning_naming_the_file(tmp_path, caplog) -> None:
+    write_mot(tmp_path / "seq" / "gt" / "gt.txt", records(TWO), kind="gt")
+    text = format_mot_rows(records(SWITCH)) + "3,-1,480.00,480.00,40.00,40.00,1.0000,-1,-1,-1\n"
+    (tmp_path / "tracks.txt").write_text(text)
+    with caplog.at_level(logging.WARNING, logger="rowsight.eval.mot"):
+        m = evaluate_mot_paths(tmp_path / "seq", tmp_path / "tracks.txt")["seq"]
+    assert f"{tmp_path / 'tracks.txt'}: ignored 1 row(s) with a negative id" in caplog.text
+    assert m == evaluate_mot(records(TWO), records(SWITCH), name="seq")
+
+
+def test_mixed_column_counts_are_read_row_by_row_with_a_warning_naming_file_and_line(tmp_path, caplog) -> None:
+    """Rows of 9 and 11 values among rows of 10 keep the comma count of a uniform file (the trap of a
+    reader that reshapes all values at once: a row became frame 500, id 500); a gt row of 6 values."""
+    gt_rows = format_mot_rows(records(TWO), kind="gt").splitlines()
+    tr_rows = format_mot_rows(records(SWITCH)).splitlines()
+    gt_rows[5] = ",".join(gt_rows[5].split(",")[:6])
+    tr_rows[3] = ",".join(tr_rows[3].split(",")[:9])
+    tr_rows[8] = tr_rows[8] + ",500"
+    (tmp_path / "gt.txt").write_text("\n".join(gt_rows) + "\n")
+    (tmp_path / "tracks.txt").write_text("\n".join(tr_rows) + "\n")
+    with caplog.at_level(logging.WARNING, logger="rowsight.eval.mot"):
+        (m,) = evaluate_mot_paths(tmp_path / "gt.txt", tmp_path / "tracks.txt").values()
+    assert f"{tmp_path / 'gt.txt'}:6: 6 values in this row but 9 on line 1" in caplog.text
+    assert f"{tmp_path / 'tracks.txt'}:4: 9 values in this row but 10 on line 1" in caplog.text
+    assert m == evaluate_mot(records(TWO), records(SWITCH), name=tmp_path.name)
+
+
+def test_comments_blank_lines_and_whitespace_separated_files_are_not_mixed(tmp_path) -> None:
+    rows = format_mot_rows(records(SWITCH)).splitlines()
+    text = "# tracker output\n\n" + "\n".join(r.replace(",", " ") for r in rows) + "\n\n"
+    (tmp_path / "tracks.txt").write_text(text)
+    write_mot(tmp_path / "gt.txt", records(TWO), kind="gt")
+    (m,) = evaluate_mot_paths(tmp_path / "gt.txt", tmp_path / "tracks.txt").values()
+    assert m == evaluate_mot(records(TWO), records(SWITCH))
 
 
 # ---- files ------------------------------------------------------------------------------------------------
@@ -246,7 +312,6 @@ def test_numbers_equal_trackevals_own_mot_challenge_route(tmp_path, capsys) -> N
     assert ours[COMBINED].spray.duplicates > 0 and ours[COMBINED].idsw > 0
 
 
-@needs_trackeval
 def test_paths_single_sequence_folder_and_tracker_file(tmp_path) -> None:
     write_mot(tmp_path / "seq" / "gt" / "gt.txt", records(TWO), kind="gt")
     write_seqinfo(tmp_path / "seq", SeqInfo("seq", 25, 640, 480))
@@ -266,7 +331,6 @@ def test_paths_single_sequence_folder_and_tracker_file(tmp_path) -> None:
         ("benchmark", "tracks.txt", "no gt/gt.txt inside"),
     ],
 )
-@needs_trackeval
 def test_paths_bad_layout_is_input_error(tmp_path, gt, tracks, message) -> None:
     write_benchmark(tmp_path / "benchmark")
     write_mot(tmp_path / "tracks.txt", records(SWITCH))
@@ -280,7 +344,6 @@ def test_paths_bad_layout_is_input_error(tmp_path, gt, tracks, message) -> None:
 
 # ---- LettuceMOT B&F1 (research-only data in ../shared/data; skipped when absent) ---------------------------
 
-@needs_trackeval
 @pytest.mark.data
 def test_lettucemot_bf1_gt_against_itself(caplog) -> None:
     path = shared_data("lettucemot", "BF1", "gt.txt")
@@ -293,7 +356,6 @@ def test_lettucemot_bf1_gt_against_itself(caplog) -> None:
     assert evaluate_mot_paths(path, path)["BF1"] == m
 
 
-@needs_trackeval
 @pytest.mark.data
 def test_lettucemot_bf1_new_id_on_every_reentry_sprays_again() -> None:
     """The paper's failure: a plant leaving the view and returning gets a new id and is sprayed again."""

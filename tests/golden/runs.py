@@ -15,7 +15,8 @@ from rowsight.detect.base import create_detector
 from rowsight.eval.detection import evaluate_detections
 from rowsight.eval.mot import evaluate_mot
 from rowsight.io.mot import tracks_to_mot
-from rowsight.sim.topdown import TopDownSimulator, gt_records, random_look
+from rowsight.sim.registry import SIMULATORS
+from rowsight.sim.topdown import gt_records, random_look
 from rowsight.track.base import create_tracker
 
 #: (scenario, seed, look seed): natural-length runs at the default 810×1080 look (``None``), and runs of
@@ -48,9 +49,9 @@ def compute_run(scenario: str, seed: int, look: int | None = None) -> dict[str, 
     """Detection and tracking metrics of one seeded run (one golden entry): detection against every crop in
     view, tracking against the MOTChallenge-style ground truth (crops at least 30 % visible)."""
     if look is None:
-        run = TopDownSimulator().run(scenario, seed=seed)
+        run = SIMULATORS.build("topdown").run(scenario, seed=seed)
     else:
-        run = TopDownSimulator.from_config(random_look(look)).run(scenario, seed=seed, frames=LOOK_FRAMES)
+        run = SIMULATORS.build("topdown", random_look(look)).run(scenario, seed=seed, frames=LOOK_FRAMES)
     gt = gt_records(run)
     gt_mot = gt_records(run, MOT_VISIBILITY)
     frames = [sf.frame for sf in run]

@@ -118,7 +118,7 @@ def test_hand_written_ros_camera_calibration_file_loads(tmp_path: Path) -> None:
     expected = (912.3412, 910.8762, 641.0817, 362.2209)
     assert (intr.fx_px, intr.fy_px, intr.cx_px, intr.cy_px) == pytest.approx(expected)
     assert intr.dist == pytest.approx((0.1206, -0.2401, 0.0013, -0.0008, 0.0))
-    cam = load_camera(path, Transform3D.identity())
+    cam = load_camera(path, Camera.nadir().T_robot_camera)
     assert cam.intrinsics == intr
     h, v = fov_deg(intr)
     assert 70 < h < 71 and 42 < v < 44
@@ -203,7 +203,7 @@ INVALID: list[tuple[str, str, str]] = [
      "calibration YAML, got a YAML syntax error"),
     ("tab", "image_width: 640\n\timage_height: 480\n", "calibration YAML, got a YAML syntax error (line 2)"),
     ("a list", "- 1\n- 2\n", "a YAML mapping of calibration keys, got list"),
-    ("empty file", "", "a YAML mapping of calibration keys, got NoneType"),
+    ("empty file", "", "a YAML mapping of calibration keys, got an empty file"),
 ]
 
 

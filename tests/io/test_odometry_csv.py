@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import math
 from pathlib import Path
 
@@ -69,10 +68,11 @@ def test_header_only_is_an_empty_track(tmp_path: Path) -> None:
     assert len(track) == 0 and track.at_frame(0) is None
 
 
-def test_decreasing_time_warns(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
-    with caplog.at_level(logging.WARNING):
-        read_odometry_csv(write(tmp_path, f"{HEADER}\n1,0.2,0,0,0,0\n2,0.1,0,0,0,0\n"))
-    assert any("t_s decreases" in r.getMessage() for r in caplog.records)
+def test_decreasing_time_is_an_error_naming_file_and_line(tmp_path: Path) -> None:
+    # time going backwards used to be a warning, and the spray app stopped later without naming the file
+    path = write(tmp_path, f"{HEADER}\n1,0.2,0,0,0,0\n2,0.1,0,0,0,0\n")
+    with pytest.raises(InputError, match=r"odometry\.csv:3: expected t_s increasing.*time going backwards"):
+        read_odometry_csv(path)
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ import pytest
 
 from rowsight.core.config import config_defaults, constructor_defaults, from_mapping, to_mapping
 from rowsight.core.errors import ConfigError, InputError
+from rowsight.sim.registry import SIMULATORS
 from rowsight.sim.topdown import TopDownSimConfig, TopDownSimulator
 
 
@@ -22,7 +23,7 @@ def test_config_loads_from_a_mapping_and_builds_the_simulator() -> None:
         {"crop": "cabbage", "speed_range_mps": [0.3, 0.5], "beds": 2, "weed_density_per_m2": 10},
     )
     assert cfg.crop == "cabbage" and cfg.speed_range_mps == (0.3, 0.5) and cfg.weed_density_per_m2 == 10.0
-    sim = TopDownSimulator.from_config(cfg)
+    sim = SIMULATORS.build("topdown", cfg)
     assert sim.config == cfg
     assert len(cfg.layout.rows_y_m) == 4
     assert from_mapping(TopDownSimConfig, to_mapping(cfg)) == cfg
@@ -31,7 +32,7 @@ def test_config_loads_from_a_mapping_and_builds_the_simulator() -> None:
         {"crop": "spinach", "soil_dry_bgr": [40, 45, 54], "soil_moisture": 0.9, "leaf_hue_shift_deg": -10},
     )
     assert look.soil_dry_bgr == (40.0, 45.0, 54.0) and look.crop == "spinach"
-    assert TopDownSimulator.from_config(look).config == look
+    assert SIMULATORS.build("topdown", look).config == look
 
 
 def test_default_camera_has_the_lettucemot_footprint() -> None:

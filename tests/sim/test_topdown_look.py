@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from rowsight.core.config import from_mapping, to_mapping
+from rowsight.sim.registry import SIMULATORS
 from rowsight.sim.topdown import LOOK_FIELDS, TopDownSimConfig, TopDownSimulator, describe_look, random_look
 from rowsight.sim.topdown.field import crop_size_m
 from rowsight.sim.topdown.look import RESOLUTIONS
@@ -213,7 +214,7 @@ def test_each_look_field_changes_the_image(change: dict) -> None:
 @pytest.mark.parametrize("look", [1, 6])
 def test_a_random_look_renders_green_crops_inside_their_boxes(look: int) -> None:
     cfg = random_look(look)
-    run = TopDownSimulator.from_config(cfg).run("straight", seed=1, frames=4)
+    run = SIMULATORS.build("topdown", cfg).run("straight", seed=1, frames=4)
     img = run.render(2)
     assert img.shape == (cfg.height_px, cfg.width_px, 3)
     t = run.truth(2)

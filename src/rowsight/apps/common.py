@@ -1,14 +1,46 @@
-"""Shared plumbing for the application pipelines: progress callbacks and run summaries."""
+"""Shared plumbing for the application pipelines: progress callbacks, run summaries, the camera an
+application acts on (never a silent guess), and the detector and tracker it builds."""
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
+import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from rowsight.core.camera import Camera
+from rowsight.core.errors import ConfigError, InputError
+from rowsight.core.files import write_text_atomic
+from rowsight.io.calibration import load_camera
+from rowsight.io.feed import FrameDetector, FrameFeed
+
+#: The detector an application runs when there is no detection file (``track``, ``spray``, later ``weed``).
+DEFAULT_DETECTOR = "crops"
+#: Frames the applications' feed decodes and detects ahead in a worker thread (overlapping the tracker).
+FEED_PREFETCH = 2
+#: Calibration files looked for beside a sequence, in this order.
+CALIBRATION_FILES: tuple[str, ...] = ("calib.yaml", "camera.yaml", "camera_info.yaml")
+#: Bounds of ``--assume-camera``: height above the ground (m) and focal length (px).
+ASSUME_HEIGHT_M = (0.05, 20.0)
+ASSUME_FOCAL_PX = (10.0, 100_000.0)
+
+Warn = Callable[[str], None]
+"""Called with a one-line warning the user must see (the CLI prints it on stderr)."""
+
+
+class GeometryWarning(UserWarning):
+    """The camera geometry was assumed, not calibrated."""
+
+
+def warn_user(message: str) -> None:
+    """Default :data:`Warn`: a Python warning (shown on stderr unless filtered)."""
+    warnings.warn(message, GeometryWarning, stacklevel=3)
 
 Progress = Callable[[int, int | None], None]
 """Called as ``progress(done, total)`` after each unit of work (total ``None`` when unknown)."""
@@ -34,7 +66,157 @@ def _plain(v: Any) -> Any:
 
 def write_json(path: str | Path, data: dict[str, Any]) -> None:
     """Write *data* as pretty JSON atomically (NaN → null, numpy scalars → Python)."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(_plain(data), indent=2, sort_keys=False) + "\n")
-    tmp.replace(p)
+    write_text_atomic(path, json.dumps(_plain(data), indent=2, sort_keys=False) + "\n", "the summary")
+
+
+def find_camera(source: Path, camera: str | Path | None) -> tuple[Camera | None, Path | None]:
+    """The camera from *camera* (a calibration YAML), else from the sequence's own calibration file.
+
+    Returns:
+        The camera (``None`` when there is no calibration) and the file it came from.
+
+    Raises:
+        InputError: The calibration file is malformed (a broken calibration never falls back on a guess).
+    """
+    if camera is not None:
+        return load_camera(camera), Path(camera)
+    folder = source if source.is_dir() else source.parent
+    for name in CALIBRATION_FILES:
+        p = folder / name
+        if p.is_file():
+            return load_camera(p), p
+    return None, None
+
+
+def parse_assume_camera(text: str) -> tuple[float, float]:
+    """``"HEIGHT_M,FOCAL_PX"`` → ``(height_m, focal_px)``, both finite and within plausible bounds.
+
+    Raises:
+        InputError: Not two numbers, or out of bounds.
+    """
+    parts = [s.strip() for s in str(text).split(",")]
+    try:
+        h, f = (float(parts[0]), float(parts[1])) if len(parts) == 2 else (math.nan, math.nan)
+    except ValueError:
+        h = f = math.nan
+    if not (math.isfinite(h) and math.isfinite(f)):
+        raise InputError("--assume-camera", "HEIGHT_M,FOCAL_PX (e.g. 1.5,1280)", repr(text))
+    if not ASSUME_HEIGHT_M[0] <= h <= ASSUME_HEIGHT_M[1]:
+        raise InputError("--assume-camera", f"a camera height in {ASSUME_HEIGHT_M[0]}..{ASSUME_HEIGHT_M[1]} m",
+                         f"{h:g} m")
+    if not ASSUME_FOCAL_PX[0] <= f <= ASSUME_FOCAL_PX[1]:
+        raise InputError("--assume-camera", f"a focal length in {ASSUME_FOCAL_PX[0]:g}..{ASSUME_FOCAL_PX[1]:g} px",
+                         f"{f:g} px")
+    return h, f
+
+
+@dataclass(frozen=True)
+class CameraChoice:
+    """The camera an application uses and where it came from.
+
+    Attributes:
+        camera: The camera, or ``None`` (a tracker then assumes the reference rig; only ``track`` allows it).
+        origin: ``"file"`` (a calibration file), ``"given"`` (a :class:`Camera` object), ``"assumed"``
+            (``--assume-camera``) or ``"none"``.
+        path: The calibration file, for ``"file"``.
+    """
+
+    camera: Camera | None
+    origin: str
+    path: Path | None = None
+
+
+def resolve_camera(source: Path, feed: FrameFeed, camera: str | Path | Camera | None, assume: str | None,
+                   *, acts: bool, warn: Warn = warn_user) -> CameraChoice:
+    """The camera geometry of a run, never guessed silently.
+
+    Args:
+        source: The sequence (its folder is searched for :data:`CALIBRATION_FILES`).
+        feed: The run's feed (the image size of an assumed camera comes from it).
+        camera: A calibration YAML or a :class:`Camera`; ``None`` searches beside *source*.
+        assume: ``"HEIGHT_M,FOCAL_PX"`` of a nadir camera to assume when there is no calibration.
+        acts: The command acts on the world (``spray``): no calibration and no *assume* is refused.
+        warn: Where a visible warning goes (``track`` without a calibration).
+
+    Raises:
+        InputError: A malformed calibration or ``--assume-camera``; no calibration for a command that acts; an
+            assumed camera for a detections-only source without ``seqinfo.ini`` (no image size).
+    """
+    if isinstance(camera, Camera):
+        return CameraChoice(_fit_image_size(camera, feed, source, warn), "given")
+    cam, path = find_camera(source, camera)
+    if cam is not None:
+        if assume is not None:
+            warn(f"{path}: calibrated camera used; --assume-camera {assume} ignored")
+        return CameraChoice(_fit_image_size(cam, feed, source, warn), "file", path)
+    if assume is None:
+        where = ", ".join(CALIBRATION_FILES)
+        if acts:
+            raise InputError(source, f"a camera calibration ({where} beside the sequence, or --camera) — a "
+                             "sprayer never acts on guessed geometry; or pass --assume-camera HEIGHT_M,FOCAL_PX",
+                             "none")
+        warn(f"{source}: no camera calibration ({where} or --camera): assuming the reference rig (downward "
+             "camera at 1.5 m, 1280 px focal length); field positions are only as good as that guess")
+        return CameraChoice(None, "none")
+    height_m, focal_px = parse_assume_camera(assume)
+    size = feed.image_size
+    if size is None:
+        raise InputError(source, "a seqinfo.ini with imWidth and imHeight (the image size of the assumed "
+                         "camera) for a source without images", "none")
+    warn(f"{source}: assuming a downward camera at {height_m:g} m with a {focal_px:g} px focal length "
+         f"({size[0]}x{size[1]} px), as --assume-camera asked")
+    return CameraChoice(Camera.nadir(height_m=height_m, width_px=size[0], height_px=size[1], fx_px=focal_px),
+                        "assumed")
+
+
+def _fit_image_size(camera: Camera, feed: FrameFeed, source: Path, warn: Warn) -> Camera:
+    """The camera for the feed's images: unchanged when the sizes agree, scaled (with a visible warning) when
+    the images are a resized view of the calibrated size; another aspect ratio is refused
+    (``CalibrationError``: a calibration of another camera or sensor mode)."""
+    size = feed.image_size
+    if size is None:
+        return camera
+    message = camera.check_image_size(size[0], size[1], where=source)
+    if message is None:
+        return camera
+    warn(message + "; using the scaled calibration")
+    return camera.scaled_to(size[0], size[1])
+
+
+def build_detector(detector: str | FrameDetector | None, camera: Camera | None,
+                   config: str | Path | None = None) -> FrameDetector:
+    """The detector a feed runs on images: an instance as given, else a registered name (default
+    :data:`DEFAULT_DETECTOR`) built with the camera when it takes one, configured by *config*."""
+    if detector is not None and not isinstance(detector, str):
+        return detector
+    from rowsight.apps.settings import build_component
+    from rowsight.detect.base import DETECTORS, create_detector, load_builtin_detectors
+
+    name = detector or DEFAULT_DETECTOR
+    load_builtin_detectors()
+    kw = {"camera": camera} if "camera" in inspect.signature(DETECTORS.get(name)).parameters else {}
+    det: FrameDetector = create_detector(name, **kw) if config is None else build_component(
+        "detector", name, config, **kw)
+    return det
+
+
+def build_tracker(name: str, camera: Camera | None, config: str | Path | None = None) -> Any:
+    """A registered tracker, configured by *config* (the layout of ``configs/default.yaml``)."""
+    from rowsight.track.base import create_tracker
+
+    if config is None:
+        return create_tracker(name, camera=camera)
+    from rowsight.apps.settings import build_component
+
+    return build_component("tracker", name, config, camera=camera)
+
+
+def check_detector_name(name: str | None) -> None:
+    """Refuse an unknown detector name early (before any frame is read)."""
+    if name is None:
+        return
+    from rowsight.detect.base import DETECTORS, load_builtin_detectors
+
+    load_builtin_detectors()
+    if name not in DETECTORS:
+        raise ConfigError(f"unknown detector {name!r}; known: {', '.join(DETECTORS.names())}")

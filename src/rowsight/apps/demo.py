@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from rowsight.apps.common import Progress, no_progress, write_json
+from rowsight.apps.common import DEFAULT_DETECTOR, Progress, no_progress, write_json
 from rowsight.core.detections import Detections
 from rowsight.core.tracks import Tracks
 from rowsight.detect.base import create_detector
@@ -76,7 +76,7 @@ def run_demo(out_dir: str | Path = "rowsight-demo", frames: int | None = None, s
 
     # 1. the three trackers on identical detections (for the comparison table)
     camera = run.camera
-    detector = create_detector("crops", camera=camera)
+    detector = create_detector(DEFAULT_DETECTOR, camera=camera)
     trackers = {name: create_tracker(name, camera=camera) for name in TRACKERS_SHOWN}
     per_det: dict[int, Detections] = {}
     per_trk: dict[str, dict[int, Tracks]] = {name: {} for name in TRACKERS_SHOWN}

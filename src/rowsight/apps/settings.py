@@ -14,34 +14,74 @@ from typing import Any
 
 from rowsight.core.config import from_mapping, load_yaml
 from rowsight.core.errors import ConfigError
+from rowsight.core.registry import Registry
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
 
-#: (section, name) → (module, component class, config class)
-COMPONENTS: dict[tuple[str, str], tuple[str, str, str]] = {
-    ("detector", "vegetation"): ("rowsight.detect.vegetation", "VegetationDetector", "VegetationDetectorConfig"),
-    ("detector", "crops"): ("rowsight.detect.crops", "CropDetector", "CropDetectorConfig"),
-    ("tracker", "fieldmap"): ("rowsight.track.fieldmap.tracker", "FieldMapTracker", "FieldMapTrackerConfig"),
-    ("tracker", "sort"): ("rowsight.track.sort", "SortTracker", "SortTrackerConfig"),
-    ("tracker", "lettucetrack"): ("rowsight.track.lettucetrack", "LettuceTracker", "LettuceTrackConfig"),
-    ("simulator", "topdown"): ("rowsight.sim.topdown.simulator", "TopDownSimulator", "TopDownSimConfig"),
-    ("planner", "spray"): ("rowsight.act.spray.planner", "SprayPlanner", "SprayPlannerConfig"),
-    ("driver", "simulated"): ("rowsight.act.drivers.simulated", "SimulatedDriver", "SimulatedDriverConfig"),
-    ("driver", "gpio"): ("rowsight.act.drivers.gpio", "GpioRelayDriver", "GpioRelayDriverConfig"),
-    ("driver", "serial"): ("rowsight.act.drivers.serial_relay", "SerialRelayDriver", "SerialRelayDriverConfig"),
+#: YAML section → (module holding its registry, registry name, function importing the built-in ones). The
+#: registries are the only component tables: a component registered with its config class appears here.
+SECTIONS: dict[str, tuple[str, str, str]] = {
+    "detector": ("rowsight.detect.base", "DETECTORS", "load_builtin_detectors"),
+    "tracker": ("rowsight.track.base", "TRACKERS", "load_builtin_trackers"),
+    "simulator": ("rowsight.sim.registry", "SIMULATORS", "load_builtin_simulators"),
+    "planner": ("rowsight.act.registry", "PLANNERS", "load_builtin_planners"),
+    "driver": ("rowsight.act.drivers.base", "DRIVERS", ""),
 }
 
 
-def component_classes(section: str, name: str) -> tuple[type, type]:
-    """The component class and its config dataclass."""
+def registry(section: str) -> Registry[Any]:
+    """The registry of a YAML section (its built-in components imported)."""
     try:
-        module, comp, cfg = COMPONENTS[(section, name)]
+        module, attr, loader = SECTIONS[section]
     except KeyError:
-        known = ", ".join(f"{s}.{n}" for s, n in COMPONENTS)
-        raise ConfigError(f"unknown component {section}.{name}; known: {known}") from None
+        raise ConfigError(f"unknown configuration section {section!r}; known: {', '.join(SECTIONS)}") from None
+    if section == "driver":
+        importlib.import_module("rowsight.act.drivers")  # the package registers the built-in drivers
     mod = importlib.import_module(module)
-    cfg_cls = getattr(mod, cfg, None) or getattr(importlib.import_module(module.rsplit(".", 1)[0] + ".config"), cfg)
-    return getattr(mod, comp), cfg_cls
+    if loader:
+        getattr(mod, loader)()
+    reg: Registry[Any] = getattr(mod, attr)
+    return reg
+
+
+def components() -> list[tuple[str, str]]:
+    """Every configurable ``(section, name)``: the registered components that have a config class."""
+    return [(section, name) for section in SECTIONS for name in registry(section).names()
+            if registry(section).config_class(name) is not None]
+
+
+def component_classes(section: str, name: str) -> tuple[type, type]:
+    """The component class and its config dataclass (unknown names are refused with the known ones)."""
+    reg = registry(section)
+    comp = reg.get(name)
+    cfg = reg.config_class(name)
+    if cfg is None:
+        raise ConfigError(f"{section} {name!r} takes no configuration")
+    return comp, cfg  # type: ignore[return-value]
+
+
+def _section_mapping(section: str, name: str, path: str | Path) -> tuple[dict[str, Any], str]:
+    """The keys *path* sets for one component, and where they came from (for messages)."""
+    data = load_yaml(path)
+    where = str(path)
+    if section in data:
+        block = data[section]
+        if not isinstance(block, dict):
+            raise ConfigError(f"{where}: expected a mapping under {section!r}, got {type(block).__name__}")
+        known_names = registry(section).names()
+        unknown = sorted(set(block) - set(known_names))
+        if unknown:
+            raise ConfigError(f"{where}: unknown {section} {unknown[0]!r}; known: {', '.join(known_names)}")
+        mapping = block.get(name) or {}
+        if not isinstance(mapping, dict):
+            raise ConfigError(f"{where}: expected a mapping under {section}.{name}, got {type(mapping).__name__}")
+        return mapping, f"{where}: {section}.{name}"
+    unknown_sections = sorted(k for k in data if k not in SECTIONS)
+    if set(data) & set(SECTIONS):
+        if unknown_sections:
+            raise ConfigError(f"{where}: unknown section {unknown_sections[0]!r}; known: {', '.join(SECTIONS)}")
+        return {}, where  # a file in the shipped layout that configures other components only
+    return data, where  # the bare mapping of one component's keys
 
 
 def component_config(section: str, name: str, path: str | Path | None) -> Any:
@@ -49,32 +89,17 @@ def component_config(section: str, name: str, path: str | Path | None) -> Any:
     _, cfg_cls = component_classes(section, name)
     if path is None:
         return cfg_cls()
-    data = load_yaml(path)
-    where = str(path)
-    if section in data:
-        block = data[section]
-        if not isinstance(block, dict):
-            raise ConfigError(f"{where}: expected a mapping under {section!r}, got {type(block).__name__}")
-        known_names = sorted(n for s, n in COMPONENTS if s == section)
-        unknown = sorted(set(block) - set(known_names))
-        if unknown:
-            raise ConfigError(f"{where}: unknown {section} {unknown[0]!r}; known: {', '.join(known_names)}")
-        mapping = block.get(name) or {}
-        where += f": {section}.{name}"
-    elif set(data) & {s for s, _ in COMPONENTS}:
-        mapping = {}  # a file in the shipped layout that configures other components only
-    else:
-        mapping = data
+    mapping, where = _section_mapping(section, name, path)
     return from_mapping(cfg_cls, mapping, where=where)
 
 
 def build_component(section: str, name: str, path: str | Path | None = None, **extra: Any) -> Any:
-    """Instantiate a component from its YAML config (plus *extra* constructor arguments, e.g. camera)."""
-    comp_cls, _ = component_classes(section, name)
-    cfg = component_config(section, name, path)
-    import dataclasses
+    """Instantiate a component from its YAML config (plus *extra* runtime arguments, e.g. camera).
 
-    return comp_cls(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}, **extra)
+    This goes through :meth:`~rowsight.core.registry.Registry.build`, rowsight's one config builder.
+    """
+    cfg = component_config(section, name, path) if path is not None else None
+    return registry(section).build(name, cfg, **extra)
 
 
 def load_detector(path: str | Path | None = None) -> Any:
@@ -87,7 +112,7 @@ def default_document() -> dict[str, dict[str, dict[str, Any]]]:
     from rowsight.core.config import to_mapping
 
     doc: dict[str, dict[str, dict[str, Any]]] = {}
-    for section, name in COMPONENTS:
+    for section, name in components():
         _, cfg_cls = component_classes(section, name)
         doc.setdefault(section, {})[name] = to_mapping(cfg_cls())
     return doc

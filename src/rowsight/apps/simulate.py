@@ -8,7 +8,8 @@ from pathlib import Path
 from rowsight.apps.common import Progress, no_progress
 from rowsight.apps.settings import component_config
 from rowsight.core.errors import InputError
-from rowsight.sim.topdown import TopDownSimulator, describe_look, random_look, write_sequence
+from rowsight.sim.registry import SIMULATORS
+from rowsight.sim.topdown import describe_look, random_look, write_sequence
 
 
 def simulate_topdown_sequence(
@@ -53,7 +54,7 @@ def simulate_topdown_sequence(
         cfg = dataclasses.replace(cfg, crop=crop)
     if not 0.0 <= min_visibility <= 1.0:
         raise InputError("--min-visibility", "a visible fraction in [0, 1]", repr(min_visibility))
-    sim = TopDownSimulator.from_config(cfg)
+    sim = SIMULATORS.build("topdown", cfg)
     run = sim.run(scenario, seed=seed, frames=frames)
     total = len(run)
     folder = write_sequence(

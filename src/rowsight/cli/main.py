@@ -34,10 +34,25 @@ app.add_typer(ledger_app, name="ledger")
 _STATE = {"debug": False}
 
 
+def _print_version(value: bool) -> None:
+    """``--version``: print the installed package's version and exit 0."""
+    if value:
+        from importlib import metadata
+
+        try:
+            version = metadata.version("rowsight")
+        except metadata.PackageNotFoundError:
+            version = "0+unknown (not installed: pip install .)"
+        typer.echo(f"rowsight {version}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _root(
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="More log output.")] = False,
+    version: Annotated[bool, typer.Option("--version", help="Print rowsight's version and exit.",
+                                          is_eager=True, callback=_print_version)] = False,
 ) -> None:
     _STATE["debug"] = debug
     logging.basicConfig(
@@ -50,6 +65,11 @@ def _root(
 
 def _echo(text: str) -> None:
     typer.echo(text)
+
+
+def _warn(text: str) -> None:
+    """A warning the user must see (stderr, one line, highlighted)."""
+    typer.secho(f"warning: {' '.join(text.split())}", err=True, fg=typer.colors.YELLOW)
 
 
 @simulate_app.command("topdown")
@@ -127,13 +147,19 @@ def track(
                                                "+ crop size prior, default) or vegetation (every plant).")] = "crops",
     config: Annotated[Path | None, typer.Option(help="YAML in the layout of configs/default.yaml (tracker and "
                                                      "detector keys to change).")] = None,
+    assume_camera: Annotated[str | None, typer.Option(help="HEIGHT_M,FOCAL_PX of a downward camera to assume "
+                                                           "when there is no calibration (else the reference "
+                                                           "rig is assumed, with a warning).")] = None,
 ) -> None:
     """Give every plant one id; write frame,id,left,top,width,height,score,-1,visibility,-1 rows."""
+    from rowsight.apps.common import check_detector_name
     from rowsight.apps.track import run_track
 
+    check_detector_name(detector)
     with progress_bar("tracking") as progress:
         res = run_track(source, out, tracker=tracker, detections=detections, odometry=odometry, camera=camera,
-                        use_images=not no_images, detector=detector, progress=progress, config=config)
+                        use_images=not no_images, detector=detector, progress=progress, config=config,
+                        assume_camera=assume_camera, warn=_warn)
     mode = "images + detections" if res.used_images else "detections only"
     _echo(f"{res.frames} frames ({mode}), {res.ids} plant ids, {res.rows} rows → {res.out_path}")
 
@@ -143,12 +169,14 @@ def eval_mot(
     gt: Annotated[Path, typer.Option("--gt", help="MOTChallenge sequence folder (or a folder of them).")],
     tracks: Annotated[Path, typer.Option("--tracks", help="Tracker file, or a folder of <seq>.txt.")],
     json_out: Annotated[Path | None, typer.Option("--json", help="Write all metrics as JSON.")] = None,
+    backend: Annotated[str, typer.Option(help="Metrics library: motrics (default, installed with rowsight) or "
+                                              "trackeval (the reference, if installed); same numbers.")] = "motrics",
 ) -> None:
-    """HOTA, DetA, AssA, MOTA, IDF1, IDSW (TrackEval) and spray-once counts per ground-truth plant."""
+    """HOTA, DetA, AssA, MOTA, IDF1, IDSW (TrackEval's metrics) and spray-once counts per ground-truth plant."""
     from rowsight.apps.common import write_json
     from rowsight.eval.mot import evaluate_mot_paths
 
-    results = evaluate_mot_paths(gt, tracks)
+    results = evaluate_mot_paths(gt, tracks, backend=backend)
     header = f"{'sequence':<16}{'HOTA':>7}{'DetA':>7}{'AssA':>7}{'MOTA':>7}{'IDF1':>7}{'IDSW':>6}" \
              f"{'plants':>8}{'once':>6}{'twice+':>8}{'missed':>8}{'merged':>8}"
     _echo(header)
@@ -175,14 +203,34 @@ def spray(
     camera: Annotated[Path | None, typer.Option(help="Calibration YAML with T_robot_camera.")] = None,
     no_images: Annotated[bool, typer.Option("--no-images", help="Track on detections alone.")] = False,
     driver: Annotated[str, typer.Option(help="Valve driver: simulated, gpio or serial.")] = "simulated",
+    port: Annotated[str | None, typer.Option(help="Serial port of the serial driver (/dev/ttyUSB0, COM3, "
+                                                  "socket://host:port).")] = None,
+    driver_option: Annotated[list[str] | None, typer.Option("--driver-option", help="KEY=VALUE driver setting "
+                                                            "(repeatable), e.g. baudrate=19200, "
+                                                            "expect_echo=false, pins=[17,27].")] = None,
+    assume_camera: Annotated[str | None, typer.Option(help="HEIGHT_M,FOCAL_PX of a downward camera, when the "
+                                                           "sequence has no calibration: without a calibration "
+                                                           "or this, spray refuses to run.")] = None,
+    detector: Annotated[str | None, typer.Option(help="Detector when there is no detection file "
+                                                      "(default: crops).")] = None,
+    config: Annotated[Path | None, typer.Option(help="YAML in the layout of configs/default.yaml (tracker and "
+                                                     "detector keys to change).")] = None,
+    commit_frames: Annotated[int, typer.Option(help="At most this many frames per ledger commit (a valve "
+                                                    "command always commits first; 1: every frame).")] = 30,
 ) -> None:
     """Treat every plant exactly once; record into the ledger; resume after a crash with the same command."""
-    from rowsight.apps.spray import run_spray
+    from rowsight.act.session import CommitGrouping
+    from rowsight.apps.common import check_detector_name
+    from rowsight.apps.spray import driver_options, run_spray
 
+    check_detector_name(detector)
+    opts = driver_options(driver, driver_option or [], port)
+    grouping = CommitGrouping(max_frames=commit_frames)
     with progress_bar("spraying") as progress:
         res = run_spray(source, ledger, out, tracker=tracker, nozzles=nozzles, run_name=run, field_name=field,
                         detections=detections, odometry=odometry, camera=camera, use_images=not no_images,
-                        driver=driver, progress=progress)
+                        driver=driver, driver_options=opts, progress=progress, assume_camera=assume_camera,
+                        detector=detector, config=config, grouping=grouping, warn=_warn)
     _echo(res.summary())
 
 
@@ -193,28 +241,54 @@ def ledger_export(
     fmt: Annotated[str, typer.Option("--format", help="csv or geojson.")] = "csv",
     field: Annotated[str | None, typer.Option(help="Only this field.")] = None,
 ) -> None:
-    """One row per treatment: plant_id,kind,t_s,frame,x_field_m,y_field_m,…"""
-    from rowsight.act.ledger import export_treatments, open_ledger
+    """One row per treatment: plant_id,kind,t_s,frame,x_field_m,y_field_m,… (opens the ledger read-only;
+    ledger problems such as a damaged checkpoint are warnings, the intact treatments are exported)."""
+    from rowsight.act.ledger import export_report, open_ledger
     from rowsight.core.errors import InputError
 
     if fmt not in ("csv", "geojson"):
         raise InputError("--format", "csv or geojson", repr(fmt))
-    with open_ledger(ledger) as led:
-        n = len(led.treatments(field=field))
-        export_treatments(led, out, fmt=fmt, field=field)
-    _echo(f"{n} treatments → {out}")
+    with open_ledger(ledger, read_only=True) as led:
+        res = export_report(led, out, fmt=fmt, field=field)
+    for w in res.warnings:
+        sys.stderr.write(f"warning: {' '.join(w.split())}\n")
+    tail = f" ({len(res.warnings)} ledger problem(s) above: rowsight ledger check)" if res.warnings else ""
+    _echo(f"{res.treatments} treatments → {res.path}{tail}")
 
 
 @ledger_app.command("check")
 def ledger_check(ledger: Annotated[str, typer.Option("--ledger", help="Ledger URL.")]) -> None:
-    """Run the ledger's consistency check; exit 1 when it finds a problem."""
+    """Run the ledger's consistency check (read-only); exit 1 when it finds a problem."""
     from rowsight.act.ledger import open_ledger
 
-    with open_ledger(ledger) as led:
+    with open_ledger(ledger, read_only=True) as led:
         rep = led.check()
     for p in rep.problems:
         _echo(f"problem: {p}")
     _echo(("ok: " if rep.ok else "FAILED: ") + ", ".join(f"{k} {v}" for k, v in rep.counts.items()))
+    if not rep.ok:
+        raise typer.Exit(1)
+
+
+@ledger_app.command("migrate")
+def ledger_migrate(ledger: Annotated[str, typer.Option("--ledger", help="Ledger URL.")]) -> None:
+    """Upgrade a ledger of an older schema version in place (one transaction); a current one is left as is.
+    Exit 1 when the upgraded ledger's check finds a problem."""
+    from rowsight.act.ledger import SCHEMA_VERSION, open_ledger
+    from rowsight.act.ledger.sqlite import path_from_url
+    from rowsight.core.errors import InputError
+
+    if ledger.lower().startswith("sqlite:") and not path_from_url(ledger).exists():
+        raise InputError(path_from_url(ledger), "an existing ledger file to migrate", "no such file")
+    with open_ledger(ledger) as led:
+        before = getattr(led, "opened_schema_version", SCHEMA_VERSION)
+        rep = led.check()
+    if before == SCHEMA_VERSION:
+        _echo(f"schema version {SCHEMA_VERSION}: nothing to migrate")
+    else:
+        _echo(f"migrated schema version {before} → {SCHEMA_VERSION}: " + ("ok" if rep.ok else "check FAILED"))
+    for p in rep.problems:
+        _echo(f"problem: {p}")
     if not rep.ok:
         raise typer.Exit(1)
 

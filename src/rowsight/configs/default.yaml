@@ -3,29 +3,6 @@
 # tests/core/test_shipped_config.py keeps this file, the config dataclasses and the constructors
 # in step (regenerate with: python -m rowsight.apps.settings > src/rowsight/configs/default.yaml).
 detector:
-  vegetation:
-    index: exg_rgb
-    threshold_method: min_error
-    fixed_threshold: null
-    index_floor: null
-    blur_sigma_px: 1.0
-    hsv_h_range: [0.14, 0.5]
-    hsv_s_range: [0.3, 1.0]
-    hsv_v_range: [0.25, 1.0]
-    hsv_s_min_coeffs: [0.3, 0.0, 0.0, 0.0]
-    hsv_v_min_coeffs: [0.25, 0.0, 0.0, 0.0]
-    illuminance_lux: null
-    speck_area_px: 32.0
-    open_kernel_px: 3
-    close_kernel_px: 5
-    min_area_px: 64.0
-    max_area_px: null
-    merge_distance_frac: 0.05
-    merge_max_distance_px: null
-    merge_area_ratio: 0.1
-    scale: 0.5
-    box_threshold: otsu
-    return_masks: false
   crops:
     vegetation:
       index: exg_rgb
@@ -53,6 +30,29 @@ detector:
     min_crop_diameter_m: 0.03
     relative_min: 0.55
     max_crop_diameter_m: null
+  vegetation:
+    index: exg_rgb
+    threshold_method: min_error
+    fixed_threshold: null
+    index_floor: null
+    blur_sigma_px: 1.0
+    hsv_h_range: [0.14, 0.5]
+    hsv_s_range: [0.3, 1.0]
+    hsv_v_range: [0.25, 1.0]
+    hsv_s_min_coeffs: [0.3, 0.0, 0.0, 0.0]
+    hsv_v_min_coeffs: [0.25, 0.0, 0.0, 0.0]
+    illuminance_lux: null
+    speck_area_px: 32.0
+    open_kernel_px: 3
+    close_kernel_px: 5
+    min_area_px: 64.0
+    max_area_px: null
+    merge_distance_frac: 0.05
+    merge_max_distance_px: null
+    merge_area_ratio: 0.1
+    scale: 0.5
+    box_threshold: otsu
+    return_masks: false
 tracker:
   fieldmap:
     motion:
@@ -88,10 +88,6 @@ tracker:
       max_fill_frames: 8
       min_detection_ratio: 0.6
       min_visibility: 0.25
-  sort:
-    max_age: 1
-    min_hits: 3
-    iou_threshold: 0.3
   lettucetrack:
     num_lanes: 2
     image_size: [810, 1080]
@@ -109,6 +105,10 @@ tracker:
     feature_momentum: 0.1
     border_margin_px: 2.0
     min_speed_px: 1.0
+  sort:
+    max_age: 1
+    min_hits: 3
+    iou_threshold: 0.3
 simulator:
   topdown:
     width_px: 810
@@ -178,16 +178,6 @@ planner:
     memory_m: 10.0
     treat_once: true
 driver:
-  simulated:
-    nozzles: [0, 1, 2, 3]
-    fail_at: []
-    timeout_at: []
-    fault_probability: 0.0
-    timeout_probability: 0.0
-    seed: 0
-    open_latency_s: 0.0
-    close_latency_s: 0.0
-    jitter_s: 0.0
   gpio:
     pins: null
     active_high: true
@@ -198,3 +188,13 @@ driver:
     baudrate: 9600
     timeout_s: 0.05
     expect_echo: true
+  simulated:
+    nozzles: [0, 1, 2, 3]
+    fail_at: []
+    timeout_at: []
+    fault_probability: 0.0
+    timeout_probability: 0.0
+    seed: 0
+    open_latency_s: 0.0
+    close_latency_s: 0.0
+    jitter_s: 0.0

@@ -11,13 +11,23 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from os import PathLike
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rowsight.core.errors import CalibrationError
+from rowsight.core.rig import RIG_CAMERA_HEIGHT_M, RIG_FOCAL_PX, RIG_IMAGE_HEIGHT_PX, RIG_IMAGE_WIDTH_PX
 from rowsight.core.transforms import Pose2D, Transform3D
+
+#: Highest camera above the ground rowsight accepts, metres.
+MAX_CAMERA_HEIGHT_M = 100.0
+#: Smallest angle of the optical axis below the horizon, degrees: a camera looking nearer the horizon
+#: sees the ground so obliquely (or not at all) that nothing can be tracked on it.
+MIN_AXIS_DEPRESSION_DEG = 15.0
+#: Largest image side, pixels.
+MAX_IMAGE_SIDE_PX = 65_535
 
 # Optical frame of a camera looking straight down with the image top towards the robot's front:
 # camera x (right in the image) = robot -y, camera y (down in the image) = robot -x, camera z = robot -z.
@@ -49,8 +59,9 @@ class CameraIntrinsics:
     def __post_init__(self) -> None:
         for name in ("width_px", "height_px"):
             value = getattr(self, name)
-            if int(value) != value or int(value) <= 0:
-                raise CalibrationError(None, f"a positive integer {name}", repr(value))
+            ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+            if not ok or not math.isfinite(value) or int(value) != value or not 0 < int(value) <= MAX_IMAGE_SIDE_PX:
+                raise CalibrationError(None, f"{name}: a positive integer up to {MAX_IMAGE_SIDE_PX}", repr(value))
             object.__setattr__(self, name, int(value))
         for name in ("fx_px", "fy_px", "cx_px", "cy_px"):
             value = float(getattr(self, name))
@@ -119,12 +130,35 @@ class Camera:
     intrinsics: CameraIntrinsics
     T_robot_camera: Transform3D
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.intrinsics, CameraIntrinsics):
+            raise CalibrationError(None, "CameraIntrinsics", type(self.intrinsics).__name__)
+        if not isinstance(self.T_robot_camera, Transform3D):
+            raise CalibrationError(None, "T_robot_camera as a Transform3D", type(self.T_robot_camera).__name__)
+        R, t = self.T_robot_camera.R, self.T_robot_camera.t_m
+        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+            raise CalibrationError(None, "a finite T_robot_camera", "NaN or inf")
+        height = float(t[2])
+        if not 0.0 < height <= MAX_CAMERA_HEIGHT_M:
+            where = "on or below the ground" if height <= 0 else "implausibly high"
+            raise CalibrationError(
+                None, f"a camera above the ground (T_robot_camera z in (0, {MAX_CAMERA_HEIGHT_M:g}] m)",
+                f"z = {height:g} m ({where})",
+            )
+        # the optical axis (camera z) in the robot frame must point down at the ground
+        depression = math.degrees(math.asin(float(np.clip(-R[2, 2], -1.0, 1.0))))
+        if depression < MIN_AXIS_DEPRESSION_DEG:
+            raise CalibrationError(
+                None, f"a camera looking down (optical axis at least {MIN_AXIS_DEPRESSION_DEG:g}° below the "
+                "horizon; a nadir camera is at 90°)", f"{depression:.1f}°",
+            )
+
     @staticmethod
     def nadir(
-        height_m: float = 1.5,
-        width_px: int = 810,
-        height_px: int = 1080,
-        fx_px: float = 1280.0,
+        height_m: float = RIG_CAMERA_HEIGHT_M,
+        width_px: int = RIG_IMAGE_WIDTH_PX,
+        height_px: int = RIG_IMAGE_HEIGHT_PX,
+        fx_px: float = RIG_FOCAL_PX,
         fy_px: float | None = None,
         forward_offset_m: float = 0.0,
         lateral_offset_m: float = 0.0,
@@ -143,7 +177,7 @@ class Camera:
             lateral_offset_m: Camera position left of the robot origin (robot y).
             yaw_rad: Rotation of the camera about the vertical axis.
         """
-        if height_m <= 0:
+        if not (math.isfinite(height_m) and height_m > 0):
             raise CalibrationError(None, "a positive camera height", f"{height_m} m")
         intr = CameraIntrinsics(
             width_px, height_px, fx_px, fy_px if fy_px is not None else fx_px,
@@ -273,3 +307,43 @@ class Camera:
 
     def with_intrinsics(self, intrinsics: CameraIntrinsics) -> Camera:
         return replace(self, intrinsics=intrinsics)
+
+    def scaled_to(self, width_px: int, height_px: int) -> Camera:
+        """The same camera for images resized to ``width_px × height_px`` (same aspect ratio, within 1 %).
+
+        Raises:
+            CalibrationError: The aspect ratio differs (see :meth:`check_image_size`).
+        """
+        self.check_image_size(width_px, height_px)
+        return self.with_intrinsics(self.intrinsics.scaled(width_px / self.intrinsics.width_px))
+
+    def check_image_size(self, width_px: int, height_px: int, where: str | PathLike[str] | None = None) -> str | None:
+        """Check that this calibration fits images of ``width_px × height_px`` pixels.
+
+        Args:
+            width_px: Width of the images it is applied to, pixels.
+            height_px: Their height, pixels.
+            where: The images' source (a path), named in messages.
+
+        Returns:
+            ``None`` when the sizes are equal; otherwise (same aspect ratio within 1 %, e.g. a calibration
+            at full resolution and half-resolution images) a one-line warning that the images are a resized
+            view: :meth:`scaled_to` gives the matching camera. An app that acts on the geometry should
+            refuse or scale, never use the camera unchanged.
+
+        Raises:
+            CalibrationError: The aspect ratio differs (a calibration of another camera or sensor mode, or
+                width and height swapped): one line naming *where*, both sizes.
+        """
+        w0, h0 = self.intrinsics.size
+        w, h = int(width_px), int(height_px)
+        if (w, h) == (w0, h0):
+            return None
+        got = f"{w}x{h} px images"
+        if w <= 0 or h <= 0 or abs((w / h) / (w0 / h0) - 1.0) > 0.01:
+            raise CalibrationError(
+                None if where is None else str(where),
+                f"images of the calibrated size {w0}x{h0} px (or the same aspect ratio)", got,
+            )
+        return (f"{str(where) + ': ' if where else ''}the calibration is for {w0}x{h0} px, the images are {w}x{h} px "
+                f"(the same aspect ratio: a resized view, scale the calibration by {w / w0:.4g})")

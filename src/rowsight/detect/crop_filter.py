@@ -16,7 +16,9 @@ import numpy as np
 
 from rowsight.core.boxes import touches_border
 from rowsight.core.camera import Camera
+from rowsight.core.config import bounded, check_fields
 from rowsight.core.detections import Detections
+from rowsight.core.rig import RIG_METRES_PER_PIXEL
 
 CROP_CLASS = 0
 WEED_CLASS = 1
@@ -28,10 +30,13 @@ _MIN_REFERENCE_BLOBS = 3
 class SizePriorConfig:
     """Parameters of :class:`SizePrior` (mirrors its constructor, ``camera`` aside)."""
 
-    min_crop_diameter_m: float = 0.03
-    relative_min: float = 0.55
-    max_crop_diameter_m: float | None = None
-    border_margin_px: float = 8.0
+    min_crop_diameter_m: float = bounded(0.03, ge=0.0, le=10.0, unit="m")
+    relative_min: float = bounded(0.55, ge=0.0, le=10.0)
+    max_crop_diameter_m: float | None = bounded(None, gt=0.0, le=100.0, unit="m")
+    border_margin_px: float = bounded(8.0, ge=0.0, le=1e4, unit="px")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 class SizePrior:
@@ -51,6 +56,7 @@ class SizePrior:
 
     def __init__(self, camera: Camera | None = None, min_crop_diameter_m: float = 0.03, relative_min: float = 0.55,
                  max_crop_diameter_m: float | None = None, border_margin_px: float = 8.0) -> None:
+        SizePriorConfig(min_crop_diameter_m, relative_min, max_crop_diameter_m, border_margin_px)  # the bounds
         self.camera = camera
         self.min_crop_diameter_m = min_crop_diameter_m
         self.relative_min = relative_min
@@ -58,7 +64,7 @@ class SizePrior:
         self.border_margin_px = border_margin_px
 
     def _mpp(self) -> float:
-        return self.camera.metres_per_pixel() if self.camera is not None else 1.5 / 1280.0
+        return self.camera.metres_per_pixel() if self.camera is not None else RIG_METRES_PER_PIXEL
 
     def classify(self, detections: Detections, image_size: tuple[int, int] | None = None) -> Detections:
         """A copy of *detections* with ``class_ids`` set (0 crop, 1 weed).

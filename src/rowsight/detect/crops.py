@@ -9,7 +9,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.camera import Camera
+from rowsight.core.config import bounded, check_fields
 from rowsight.core.detections import Detections
+from rowsight.core.errors import ConfigError
 from rowsight.core.frame import Frame
 from rowsight.detect.base import DETECTORS
 from rowsight.detect.crop_filter import SizePrior
@@ -21,9 +23,15 @@ class CropDetectorConfig:
     """Parameters of :class:`CropDetector` (mirrors its constructor, ``camera`` aside)."""
 
     vegetation: VegetationDetectorConfig = field(default_factory=VegetationDetectorConfig)
-    min_crop_diameter_m: float = 0.03
-    relative_min: float = 0.55
-    max_crop_diameter_m: float | None = None
+    min_crop_diameter_m: float = bounded(0.03, ge=0.0, le=10.0, unit="m")
+    relative_min: float = bounded(0.55, ge=0.0, le=10.0)
+    max_crop_diameter_m: float | None = bounded(None, gt=0.0, le=100.0, unit="m")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if not isinstance(self.vegetation, VegetationDetectorConfig):
+            raise ConfigError(f"CropDetectorConfig.vegetation: expected a VegetationDetectorConfig, got "
+                              f"{type(self.vegetation).__name__}")
 
 
 @DETECTORS.register("crops", config=CropDetectorConfig)
@@ -43,6 +51,7 @@ class CropDetector:
                  vegetation: VegetationDetectorConfig = VegetationDetectorConfig(),
                  min_crop_diameter_m: float = 0.03, relative_min: float = 0.55,
                  max_crop_diameter_m: float | None = None) -> None:
+        CropDetectorConfig(vegetation, min_crop_diameter_m, relative_min, max_crop_diameter_m)  # the bounds
         self.vegetation = VegetationDetector(**{f.name: getattr(vegetation, f.name)
                                                 for f in dataclasses.fields(vegetation)})
         self.prior = SizePrior(camera, min_crop_diameter_m, relative_min, max_crop_diameter_m)

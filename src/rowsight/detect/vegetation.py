@@ -40,6 +40,7 @@ plant.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -50,6 +51,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from rowsight.core.boxes import touches_border
+from rowsight.core.config import bounded, check_fields
 from rowsight.core.detections import Detections
 from rowsight.core.errors import ConfigError, InputError
 from rowsight.core.frame import Frame
@@ -74,36 +76,65 @@ from rowsight.vision.threshold import (
     illuminance_hsv_range,
 )
 
+log = logging.getLogger(__name__)
+
 Pair = tuple[float, float]
 BoxThreshold = Literal["mask", "otsu"]
 
 
+#: Largest morphology disk (full-resolution px): beyond it opening/closing cost minutes per frame.
+MAX_KERNEL_PX = 255
+#: Largest Gaussian sigma (full-resolution px) for the greenness blur.
+MAX_BLUR_SIGMA_PX = 50.0
+
+
 @dataclass(frozen=True)
 class VegetationDetectorConfig:
-    """Configuration of :class:`VegetationDetector` (fields mirror its constructor; see there)."""
+    """Configuration of :class:`VegetationDetector` (fields mirror its constructor; see there).
+
+    Every number is checked against the bounds declared here (:func:`rowsight.core.config.bounded`) when
+    the config or the detector is built: sizes in full-resolution pixels, areas in px², all finite.
+    """
 
     index: str = "exg_rgb"
     threshold_method: ThresholdMethod = "min_error"
     fixed_threshold: float | None = None
     index_floor: float | None = None
-    blur_sigma_px: float = 1.0
+    blur_sigma_px: float = bounded(1.0, ge=0.0, le=MAX_BLUR_SIGMA_PX, unit="px")
     hsv_h_range: Pair = (0.14, 0.50)
     hsv_s_range: Pair = (0.30, 1.0)
     hsv_v_range: Pair = (0.25, 1.0)
     hsv_s_min_coeffs: Cubic = (0.30, 0.0, 0.0, 0.0)
     hsv_v_min_coeffs: Cubic = (0.25, 0.0, 0.0, 0.0)
-    illuminance_lux: float | None = None
-    speck_area_px: float = 32.0
-    open_kernel_px: int = 3
-    close_kernel_px: int = 5
-    min_area_px: float = 64.0
-    max_area_px: float | None = None
-    merge_distance_frac: float = 0.05
-    merge_max_distance_px: float | None = None
-    merge_area_ratio: float = 0.1
-    scale: float = 0.5
+    illuminance_lux: float | None = bounded(None, ge=0.0, le=500_000.0, unit="lux")
+    speck_area_px: float = bounded(32.0, ge=0.0, le=1e9, unit="px²")
+    open_kernel_px: int = bounded(3, ge=0, le=MAX_KERNEL_PX, unit="px")
+    close_kernel_px: int = bounded(5, ge=0, le=MAX_KERNEL_PX, unit="px")
+    min_area_px: float = bounded(64.0, ge=0.0, le=1e9, unit="px²")
+    max_area_px: float | None = bounded(None, ge=0.0, le=1e12, unit="px²")
+    merge_distance_frac: float = bounded(0.05, ge=0.0, le=10.0)
+    merge_max_distance_px: float | None = bounded(None, ge=0.0, le=1e6, unit="px")
+    merge_area_ratio: float = bounded(0.1, gt=0.0, le=1.0)
+    scale: float = bounded(0.5, ge=0.01, le=1.0)
     box_threshold: BoxThreshold = "otsu"
     return_masks: bool = False
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+def is_grey(image: NDArray[np.uint8]) -> bool:
+    """Whether a BGR image has no colour at all (B = G = R everywhere): a greyscale file or camera.
+
+    A sample of every 8th row and column is compared first, so a colour image costs almost nothing.
+    """
+    img = np.asarray(image)
+    if img.ndim != 3 or img.shape[2] < 3:
+        return True
+    sample = img[::8, ::8]
+    if not (np.array_equal(sample[..., 0], sample[..., 1]) and np.array_equal(sample[..., 1], sample[..., 2])):
+        return False
+    return bool(np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 1], img[..., 2]))
 
 
 @DETECTORS.register("vegetation", config=VegetationDetectorConfig)
@@ -194,7 +225,18 @@ class VegetationDetector:
         return_masks: bool = False,
     ) -> None:
         self.spec = index_spec(index)
-        if threshold_method not in THRESHOLD_METHODS:
+        # the declared bounds (finite numbers, kernel and blur sizes that cannot hang a frame)
+        VegetationDetectorConfig(
+            index, threshold_method, fixed_threshold, index_floor, blur_sigma_px, hsv_h_range, hsv_s_range,
+            hsv_v_range, hsv_s_min_coeffs, hsv_v_min_coeffs, illuminance_lux, speck_area_px, open_kernel_px,
+            close_kernel_px, min_area_px, max_area_px, merge_distance_frac, merge_max_distance_px,
+            merge_area_ratio, scale, box_threshold, return_masks,
+        )
+        for name, value in (("fixed_threshold", fixed_threshold), ("index_floor", index_floor)):
+            if value is not None and not (self.spec.lo <= value <= self.spec.hi):
+                raise ConfigError(f"VegetationDetector.{name}: expected a value of the {index!r} index, in "
+                                  f"[{self.spec.lo:g}, {self.spec.hi:g}], got {value!r}")
+        if not isinstance(threshold_method, str) or threshold_method not in THRESHOLD_METHODS:
             raise ConfigError(
                 f"unknown threshold_method {threshold_method!r}; known: {', '.join(THRESHOLD_METHODS)}"
             )
@@ -236,6 +278,7 @@ class VegetationDetector:
             raise ConfigError(f"box_threshold must be 'mask' or 'otsu', got {box_threshold!r}")
         self.box_threshold = box_threshold
         self.return_masks = bool(return_masks)
+        self._warned_grey = False
 
     # ------------------------------------------------------------------------------------ internals
     def _working(
@@ -330,6 +373,11 @@ class VegetationDetector:
             InputError: The index needs a NIR channel and the frame has none.
         """
         image = frame.image
+        if not self._warned_grey and (self.threshold_method == "hsv" or not self.spec.needs_nir) and is_grey(image):
+            self._warned_grey = True
+            log.warning("%s: the image has no colour (B = G = R: a greyscale image or camera); the %s "
+                        "finds no vegetation in it (further grey frames are not reported)", frame.name or "frame",
+                        "HSV threshold" if self.threshold_method == "hsv" else f"{self.index!r} index")
         small, nir_s = self._working(image, frame.nir)
         if self.threshold_method == "hsv":
             veg = self._hsv(small)

@@ -1,10 +1,16 @@
-"""Multi-object tracking metrics (HOTA, CLEAR, Identity) computed by TrackEval, plus spray-once counts.
+"""Multi-object tracking metrics (HOTA, CLEAR, Identity), plus spray-once counts.
 
-TrackEval's metric classes (``trackeval.metrics.HOTA``, ``CLEAR``, ``Identity``) do the scoring; this
-module parses and cleans the input itself and hands them the per-frame data dict they expect, instead of
-using TrackEval's file-based dataset classes (which raise on the slips real files have). TrackEval is an
-optional dependency, imported lazily: install it as the README says
-(``pip install --no-deps trackeval==1.3.0``).
+The scoring is done by a metrics library with TrackEval's metric classes and numbers:
+
+* ``motrics`` (default, a dependency of rowsight): a compiled reimplementation of TrackEval's HOTA, CLEAR
+  and Identity (``motrics.compat.trackeval.metrics``), numpy-only, MIT-licensed;
+  ``tests/eval/test_mot_parity.py`` holds its numbers to TrackEval 1.3.0's within 1e-6.
+* ``trackeval``: TrackEval 1.3.0 itself, the reference (optional: its wheel requires the GUI
+  ``opencv-python``, so it is installed with ``pip install --no-deps trackeval==1.3.0``).
+
+Both take the per-sequence data dict of TrackEval's metrics (``eval_sequence``) and combine sequences
+with their own ``combine_sequences``. This module parses and cleans the input itself instead of using
+TrackEval's file-based dataset classes (which raise on the slips real files have).
 
 Preprocessing follows TrackEval's ``MotChallenge2DBox.get_preprocessed_seq_data``, adapted to plant
 ground truth, which has no distractor classes:
@@ -14,13 +20,17 @@ ground truth, which has no distractor classes:
   warning; a tracker box on such an object is a false positive (TrackEval does the same for classes that
   are not distractors). No tracker box is removed.
 * The tracker class column is ignored (TrackEval refuses classes above 1).
-* Rows with a negative id (detections, not tracks) or a frame number below 1 are ignored with a warning.
+* Rows with a negative id (detections, not tracks) or a frame number below 1 are ignored with a warning
+  that names the file; tracks in which *every* row has a negative id are refused (:class:`InputError`):
+  a detection file scores 0 and says nothing about a tracker.
 * A repeated ``(frame, id)`` pair keeps its first row, with a warning (TrackEval raises).
-* Ids are relabelled ``0..n-1`` per sequence; similarity is box IoU (``rowsight.core.boxes.box_iou``).
+* Ids are relabelled ``0..n-1`` per sequence; similarity is box IoU.
 * Sequence length (``num_frames``): the argument, else ``seqLength`` of ``seqinfo.ini`` (path route),
   else the last ground-truth frame. Ground-truth rows past it extend the sequence (warning: the length
   was wrong, the ground truth is not). Tracker rows past it are dropped (warning): no ground truth says
   whether they are right (TrackEval raises).
+* Files (path route) whose rows have different numbers of values are read row by row (``read_mot``)
+  with a warning naming the file and the first odd line.
 
 Scores are percentages (0–100) as in the MOTChallenge kit; HOTA, DetA, AssA, AssRe, AssPr and LocA are
 means over TrackEval's 19 IoU thresholds α = 0.05…0.95. With no tracker box at all TrackEval reports
@@ -30,8 +40,10 @@ LocA = 100 and MOTP = 0.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import logging
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,10 +60,17 @@ from rowsight.io.mot import MotRecords, keep_first_rows, read_mot, read_seqinfo
 
 log = logging.getLogger(__name__)
 
-INSTALL_HINT = "pip install -e '.[eval]' && pip install --no-deps trackeval==1.3.0"
+#: The metric backends: name → (module with TrackEval's ``metrics.HOTA/CLEAR/Identity``, how to install it).
+BACKENDS: dict[str, tuple[str, str]] = {
+    "motrics": ("motrics.compat.trackeval", "it is a dependency of rowsight: pip install ."),
+    "trackeval": ("trackeval", "pip install --no-deps trackeval==1.3.0 (the reference; its wheel pulls the GUI "
+                               "opencv-python, which rowsight does not use)"),
+}
+DEFAULT_BACKEND = "motrics"
 COMBINED = "COMBINED"
 _PLANT_CLASSES = (1, -1)
 _METRIC_CONFIG = {"THRESHOLD": 0.5, "PRINT_CONFIG": False}
+_SEPARATORS = re.compile(r"[\s;]+")
 
 
 #: MOTChallenge-style ground truth leaves out objects less visible than this (fraction of the box in view).
@@ -115,14 +134,21 @@ class MotMetrics:
         return out
 
 
-def _import_trackeval() -> ModuleType:
-    """Import TrackEval quietly (its ``__init__`` prints about optional pycocotools)."""
+def _import_backend(backend: str) -> ModuleType:
+    """The module holding *backend*'s ``metrics.HOTA``, ``CLEAR`` and ``Identity``, imported quietly.
+
+    Raises:
+        InputError: *backend* is not one of :data:`BACKENDS`.
+        RowsightError: The backend is not installed (one line saying how to install it).
+    """
+    if backend not in BACKENDS:
+        raise InputError("MOT metrics backend", f"one of {', '.join(BACKENDS)}", repr(backend))
+    module, hint = BACKENDS[backend]
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            import trackeval
+        with contextlib.redirect_stdout(io.StringIO()):  # TrackEval's __init__ prints about pycocotools
+            return importlib.import_module(module)
     except ImportError as exc:
-        raise RowsightError(f"MOT metrics need TrackEval ({exc}); install it with: {INSTALL_HINT}") from None
-    return trackeval
+        raise RowsightError(f"MOT metrics backend {backend!r} is not installed ({exc}); {hint}") from None
 
 
 def _drop(rec: MotRecords, bad: NDArray[np.bool_], what: str, why: str) -> MotRecords:
@@ -133,19 +159,36 @@ def _drop(rec: MotRecords, bad: NDArray[np.bool_], what: str, why: str) -> MotRe
     return rec.select(np.flatnonzero(~bad))
 
 
+@dataclass(frozen=True)
+class _Sources:
+    """What warnings and errors call the ground truth and the tracks (file paths on the path route)."""
+
+    gt: str
+    tracks: str
+
+    @staticmethod
+    def named(name: str) -> _Sources:
+        return _Sources(f"{name} ground truth", f"{name} tracks")
+
+
 def _prepare(
-    gt: MotRecords, tracks: MotRecords, num_frames: int | None, name: str
+    gt: MotRecords, tracks: MotRecords, num_frames: int | None, src: _Sources
 ) -> tuple[MotRecords, MotRecords, int]:
     """Clean ground truth and tracks as the module docstring says; returns them and the frame count."""
     if num_frames is not None and (int(num_frames) != num_frames or num_frames < 0):
-        raise InputError(name, "num_frames as an integer >= 0", repr(num_frames))
-    g, t = f"{name} ground truth", f"{name} tracks"
+        raise InputError(src.tracks, "num_frames as an integer >= 0", repr(num_frames))
+    if len(tracks) and (tracks.ids < 0).all():
+        raise InputError(src.tracks, "tracker rows with track ids >= 0",
+                         f"a negative id on all {len(tracks)} rows (a detection file? `rowsight track` "
+                         "gives one id per plant)")
+    g, t = src.gt, src.tracks
     gt = _drop(gt, gt.frame < 1, g, "with a frame number < 1 (frames are 1-based)")
     tracks = _drop(tracks, tracks.frame < 1, t, "with a frame number < 1 (frames are 1-based)")
     gt = _drop(gt, ~np.isin(gt.classes, _PLANT_CLASSES), g, "whose class is not a plant (1 or -1)")
     gt = _drop(gt, gt.scores == 0, g, "marked 0 in the 'consider' column")
     gt = keep_first_rows(_drop(gt, gt.ids < 0, g, "with a negative id"), g)
-    tracks = keep_first_rows(_drop(tracks, tracks.ids < 0, t, "with a negative id (detections?)"), t)
+    tracks = keep_first_rows(_drop(tracks, tracks.ids < 0, t, "with a negative id (detections, not tracks; "
+                                                              "they count as nothing)"), t)
     if num_frames is None:
         n = gt.max_frame() if len(gt) else tracks.max_frame()
     else:
@@ -158,8 +201,14 @@ def _prepare(
     return gt, tracks, n
 
 
-def _trackeval_data(gt: MotRecords, tracks: MotRecords, num_frames: int, name: str) -> dict[str, Any]:
-    """The per-sequence dict TrackEval's metrics read (ids relabelled to ``0..n-1``, IoU similarity)."""
+def _metric_data(
+    gt: MotRecords, tracks: MotRecords, num_frames: int, name: str, *, similarity: bool = True
+) -> dict[str, Any]:
+    """The per-sequence dict TrackEval's metrics read (ids relabelled to ``0..n-1``, IoU similarity).
+
+    Boxes (``gt_dets``, ``tracker_dets``) are ``xyxy``: motrics computes its IoU from them, TrackEval
+    reads ``similarity_scores`` (left empty when *similarity* is false).
+    """
     gt_ids, gt_lab = np.unique(gt.ids, return_inverse=True)
     tr_ids, tr_lab = np.unique(tracks.ids, return_inverse=True)
     gt_rows, tr_rows = gt.by_frame(), tracks.by_frame()
@@ -170,10 +219,11 @@ def _trackeval_data(gt: MotRecords, tracks: MotRecords, num_frames: int, name: s
         gi, ti = gt_rows.get(frame, none), tr_rows.get(frame, none)
         data["gt_ids"].append(gt_lab[gi].astype(np.int64))
         data["tracker_ids"].append(tr_lab[ti].astype(np.int64))
-        data["gt_dets"].append(gt.xyxy[gi])
-        data["tracker_dets"].append(tracks.xyxy[ti])
+        data["gt_dets"].append(np.ascontiguousarray(gt.xyxy[gi]))
+        data["tracker_dets"].append(np.ascontiguousarray(tracks.xyxy[ti]))
         data["tracker_confidences"].append(tracks.scores[ti])
-        data["similarity_scores"].append(box_iou(gt.xyxy[gi], tracks.xyxy[ti]))
+        if similarity:
+            data["similarity_scores"].append(box_iou(gt.xyxy[gi], tracks.xyxy[ti]))
     data.update(
         num_timesteps=num_frames, num_gt_ids=len(gt_ids), num_tracker_ids=len(tr_ids),
         num_gt_dets=len(gt), num_tracker_dets=len(tracks), seq=name,
@@ -181,12 +231,17 @@ def _trackeval_data(gt: MotRecords, tracks: MotRecords, num_frames: int, name: s
     return data
 
 
-def _metric_objects(te: ModuleType) -> dict[str, Any]:
+def _needs_similarity(backend: ModuleType) -> bool:
+    """Whether *backend*'s metrics read ``similarity_scores`` (TrackEval) rather than the boxes (motrics)."""
+    return not backend.__name__.startswith("motrics")
+
+
+def _metric_objects(backend: ModuleType) -> dict[str, Any]:
     with contextlib.redirect_stdout(io.StringIO()):
         return {
-            "HOTA": te.metrics.HOTA(),
-            "CLEAR": te.metrics.CLEAR(dict(_METRIC_CONFIG)),
-            "Identity": te.metrics.Identity(dict(_METRIC_CONFIG)),
+            "HOTA": backend.metrics.HOTA(),
+            "CLEAR": backend.metrics.CLEAR(dict(_METRIC_CONFIG)),
+            "Identity": backend.metrics.Identity(dict(_METRIC_CONFIG)),
         }
 
 
@@ -210,22 +265,27 @@ def _summary(
 @dataclass(frozen=True)
 class _SeqResult:
     metrics: MotMetrics
-    raw: dict[str, dict[str, Any]]  # TrackEval's per-metric result dicts, for combine_sequences
+    raw: dict[str, dict[str, Any]]  # the backend's per-metric result dicts, for combine_sequences
 
 
 def _evaluate(
-    te: ModuleType, gt: MotRecords, tracks: MotRecords, num_frames: int | None, name: str
+    backend: ModuleType, gt: MotRecords, tracks: MotRecords, num_frames: int | None, name: str, src: _Sources
 ) -> _SeqResult:
-    gt, tracks, n = _prepare(gt, tracks, num_frames, name)
-    data = _trackeval_data(gt, tracks, n, name)
+    gt, tracks, n = _prepare(gt, tracks, num_frames, src)
+    data = _metric_data(gt, tracks, n, name, similarity=_needs_similarity(backend))
     with contextlib.redirect_stdout(io.StringIO()):
-        raw = {k: m.eval_sequence(data) for k, m in _metric_objects(te).items()}
+        raw = {k: m.eval_sequence(data) for k, m in _metric_objects(backend).items()}
     spray = spray_once_counts(gt, tracks)
     return _SeqResult(_summary(raw, (data["num_gt_ids"], data["num_tracker_ids"], n), spray), raw)
 
 
 def evaluate_mot(
-    gt: MotRecords, tracks: MotRecords, *, num_frames: int | None = None, name: str = "seq"
+    gt: MotRecords,
+    tracks: MotRecords,
+    *,
+    num_frames: int | None = None,
+    name: str = "seq",
+    backend: str = DEFAULT_BACKEND,
 ) -> MotMetrics:
     """Score one sequence of tracker output against ground truth.
 
@@ -235,16 +295,19 @@ def evaluate_mot(
         num_frames: Frames in the sequence (``seqLength``); ``None`` takes the last ground-truth frame.
             Frames without rows count as empty. Tracker rows past it are ignored with a warning.
         name: Sequence name used in warnings.
+        backend: ``"motrics"`` (default) or ``"trackeval"`` (the reference, when installed); see
+            :data:`BACKENDS`. Both give TrackEval's numbers.
 
     Returns:
         Scores (percent), error counts and spray-once counts.
 
     Raises:
-        RowsightError: TrackEval is not installed (the message says how to install it).
-        InputError: *num_frames* is negative or not an integer.
+        RowsightError: The backend is not installed (the message says how to install it).
+        InputError: *num_frames* is negative or not an integer, *backend* is unknown, or every tracker
+            row has a negative id (detections, not tracks).
     """
-    te = _import_trackeval()
-    return _evaluate(te, gt, tracks, num_frames, name).metrics
+    module = _import_backend(backend)
+    return _evaluate(module, gt, tracks, num_frames, name, _Sources.named(name)).metrics
 
 
 @dataclass(frozen=True)
@@ -296,7 +359,41 @@ def _tracker_files(tracks: Path, seqs: list[_SeqFiles]) -> Iterator[tuple[_SeqFi
             raise InputError(tracks, f"a tracker file {seq.name}.txt for sequence {seq.name!r}", "none")
 
 
-def evaluate_mot_paths(gt: str | Path, tracks: str | Path) -> dict[str, MotMetrics]:
+def _warn_mixed_columns(path: Path) -> None:
+    """Warn, naming the file and the first odd line, when a file's rows have different numbers of values.
+
+    Every row of a gt, det or tracker file normally has the same layout; ``read_mot`` reads each row on
+    its own (absent columns 7–10 read as -1), but a file that mixes layouts was probably written by two
+    tools or edited by hand, and its scores deserve a second look. Blank lines and ``#`` comments are
+    skipped; an unreadable file is left to ``read_mot``, which names the problem.
+    """
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return
+    first: tuple[int, int] | None = None
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        n = len(s.split(",")) if "," in s else len([x for x in _SEPARATORS.split(s) if x])
+        if first is None:
+            first = (lineno, n)
+        elif n != first[1]:
+            log.warning("%s:%d: %d values in this row but %d on line %d; each row is read on its own "
+                        "(absent columns 7-10 read as -1, values after the 10th are ignored)",
+                        path, lineno, n, first[1], first[0])
+            return
+
+
+def _read(path: Path) -> MotRecords:
+    _warn_mixed_columns(path)
+    return read_mot(path)
+
+
+def evaluate_mot_paths(
+    gt: str | Path, tracks: str | Path, *, backend: str = DEFAULT_BACKEND
+) -> dict[str, MotMetrics]:
     """Score tracker files against MOTChallenge ground truth on disk.
 
     Args:
@@ -304,31 +401,34 @@ def evaluate_mot_paths(gt: str | Path, tracks: str | Path) -> dict[str, MotMetri
             ``gt.txt`` file. Without ``seqinfo.ini`` the sequence ends at its last ground-truth frame.
         tracks: A tracker file (one sequence only) or a folder of ``<sequence>.txt`` files (TrackEval's
             ``<tracker>/data/`` sub-folder is looked into too). Sequence names are folder names.
+        backend: ``"motrics"`` (default) or ``"trackeval"``; see :func:`evaluate_mot`.
 
     Returns:
         Metrics per sequence name, plus ``"COMBINED"`` when there are several (TrackEval's
         ``combine_sequences``: detection-weighted for HOTA, summed counts for CLEAR and Identity).
 
     Raises:
-        RowsightError: TrackEval is not installed.
-        InputError: A path is missing, a tracker file is missing for a sequence, or a file is malformed.
+        RowsightError: The backend is not installed.
+        InputError: A path is missing, a tracker file is missing for a sequence, a file is malformed, or
+            a tracker file holds only negative ids.
     """
-    te = _import_trackeval()
+    module = _import_backend(backend)
     seqs = _find_sequences(Path(gt))
     results: dict[str, _SeqResult] = {}
     for seq, track_file in list(_tracker_files(Path(tracks), seqs)):
-        gt_rec, tr_rec = read_mot(seq.gt_file), read_mot(track_file)
-        results[seq.name] = _evaluate(te, gt_rec, tr_rec, seq.num_frames, seq.name)
+        gt_rec, tr_rec = _read(seq.gt_file), _read(track_file)
+        src = _Sources(str(seq.gt_file), str(track_file))
+        results[seq.name] = _evaluate(module, gt_rec, tr_rec, seq.num_frames, seq.name, src)
     out = {name: r.metrics for name, r in results.items()}
     if len(results) > 1:
-        out[COMBINED] = _combine(te, list(results.values()))
+        out[COMBINED] = _combine(module, list(results.values()))
     return out
 
 
-def _combine(te: ModuleType, parts: list[_SeqResult]) -> MotMetrics:
+def _combine(backend: ModuleType, parts: list[_SeqResult]) -> MotMetrics:
     raw = {
         key: metric.combine_sequences({str(i): p.raw[key] for i, p in enumerate(parts)})
-        for key, metric in _metric_objects(te).items()
+        for key, metric in _metric_objects(backend).items()
     }
     counts = (
         sum(p.metrics.num_gt_ids for p in parts),

@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rowsight.core.assignment import assign_max_matches
 from rowsight.core.boxes import as_xyxy, box_iou, clip_boxes
+from rowsight.core.config import parse_yaml, read_text_limited
 from rowsight.core.errors import InputError
 
 
@@ -230,7 +231,7 @@ def read_cwfid_annotation(path: str | Path) -> tuple[tuple[NDArray[np.float64], 
     """Per-plant polygons and types from a CWFID ``NNN_annotation.yaml``."""
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text())
+        doc = parse_yaml(read_text_limited(p))
     except (OSError, yaml.YAMLError) as exc:
         raise InputError(p, "a readable CWFID annotation YAML", type(exc).__name__) from None
     items = (doc or {}).get("annotation") or []

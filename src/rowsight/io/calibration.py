@@ -17,13 +17,22 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rowsight.core.camera import Camera, CameraIntrinsics
+from rowsight.core.camera import MAX_IMAGE_SIDE_PX, Camera, CameraIntrinsics
+from rowsight.core.config import (
+    YAML_LIMITS,
+    BoundedSafeLoader,
+    YamlLimitError,
+    parse_yaml,
+    read_text_limited,
+    short_repr,
+)
 from rowsight.core.errors import CalibrationError, InputError
 from rowsight.core.transforms import Transform3D
 
 
-class _OpenCVLoader(yaml.SafeLoader):
-    """SafeLoader that understands ``!!opencv-matrix`` nodes."""
+class _OpenCVLoader(BoundedSafeLoader):
+    """The bounded SafeLoader (:class:`rowsight.core.config.BoundedSafeLoader`: no alias bombs, ``1e3`` is a
+    number) that also understands ``!!opencv-matrix`` nodes."""
 
 
 def _opencv_matrix(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
@@ -37,17 +46,23 @@ _OpenCVLoader.add_constructor("tag:yaml.org,2002:opencv-matrix", _opencv_matrix)
 
 def _read_yaml(path: Path) -> dict[str, Any]:
     try:
-        text = path.read_text(errors="replace")
+        text = read_text_limited(path)
+    except YamlLimitError as exc:
+        raise CalibrationError(path, YAML_LIMITS, str(exc)) from None
     except OSError as exc:
         raise CalibrationError(path, "a readable calibration YAML file", exc.strerror or str(exc)) from None
     text = re.sub(r"^%YAML[: ]1\.\d\s*\n", "", text)
     text = text.replace("!!opencv-matrix", "!!opencv-matrix ")
     try:
-        data = yaml.load(text, Loader=_OpenCVLoader)  # a SafeLoader subclass: no arbitrary objects
+        data = parse_yaml(text, _OpenCVLoader)
+    except YamlLimitError as exc:
+        raise CalibrationError(path, YAML_LIMITS, str(exc)) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" (line {mark.line + 1})" if mark is not None else ""
         raise CalibrationError(path, "calibration YAML", f"a YAML syntax error{line}") from None
+    if data is None:
+        raise CalibrationError(path, "a YAML mapping of calibration keys", "an empty file")
     if not isinstance(data, dict):
         raise CalibrationError(path, "a YAML mapping of calibration keys", type(data).__name__)
     return data
@@ -66,17 +81,19 @@ def _matrix(path: Path, data: dict[str, Any], key: str, shape: tuple[int, int] |
         raw, rows, cols = node, None, None
     if raw is None:
         raise CalibrationError(path, f"key {key!r}: a matrix", "no value")
+    if isinstance(raw, str | bool | dict) or (isinstance(raw, list) and any(
+            isinstance(v, str | bool | dict) for v in _flat(raw))):
+        raise CalibrationError(path, f"key {key!r}: numbers", short_repr(raw))
     try:
         arr = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError):
-        raise CalibrationError(path, f"key {key!r}: numbers", repr(raw)[:60]) from None
+        raise CalibrationError(path, f"key {key!r}: a list of numbers (rows of equal length)",
+                               short_repr(raw)) from None
     if rows is not None and cols is not None:
-        try:
-            rows, cols = int(rows), int(cols)
-        except (TypeError, ValueError):
+        if not all(isinstance(v, int) and not isinstance(v, bool) and 0 < v <= 16 for v in (rows, cols)):
             raise CalibrationError(
-                path, f"key {key!r}: integer rows and cols", f"{rows!r}, {cols!r}"
-            ) from None
+                path, f"key {key!r}: integer rows and cols in 1..16", f"{short_repr(rows)}, {short_repr(cols)}"
+            )
         if arr.size != rows * cols:
             raise CalibrationError(path, f"key {key!r}: {rows}x{cols} = {rows * cols} values", str(arr.size))
         arr = arr.reshape(rows, cols)
@@ -96,6 +113,14 @@ def _matrix(path: Path, data: dict[str, Any], key: str, shape: tuple[int, int] |
     return arr
 
 
+def _flat(values: list[Any]) -> list[Any]:
+    """The leaves of a nested list (a matrix's ``data``); at most two levels are looked into."""
+    out: list[Any] = []
+    for v in values:
+        out.extend(v if isinstance(v, list) else [v])
+    return out
+
+
 _DIST_COUNTS = (0, 4, 5, 8, 12, 14)
 # ROS camera_info distortion models that are OpenCV's pinhole model (others, e.g. equidistant, are not).
 _OPENCV_MODELS = ("plumb_bob", "rational_polynomial")
@@ -105,8 +130,10 @@ def _int_key(path: Path, data: dict[str, Any], key: str) -> int:
     if key not in data:
         raise CalibrationError(path, f"key {key!r}", "none")
     v = data[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or int(v) != v or int(v) <= 0:
-        raise CalibrationError(path, f"key {key!r}: a positive integer", repr(v))
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or int(v) != v or v <= 0:
+        raise CalibrationError(path, f"key {key!r}: a positive integer", short_repr(v))
+    if v > MAX_IMAGE_SIDE_PX:
+        raise CalibrationError(path, f"key {key!r}: a positive integer up to {MAX_IMAGE_SIDE_PX}", short_repr(v))
     return int(v)
 
 
@@ -159,7 +186,9 @@ def load_camera(path: str | Path, T_robot_camera: Transform3D | None = None) -> 
     """Read a :class:`Camera`: intrinsics plus ``T_robot_camera`` from the file or the argument.
 
     Raises:
-        CalibrationError: The file has no ``T_robot_camera`` and none was given, or it is invalid.
+        CalibrationError: The file has no ``T_robot_camera`` and none was given, or it is invalid: not a
+            rigid 4×4 transform, or a camera on or below the ground or looking less than
+            :data:`rowsight.core.camera.MIN_AXIS_DEPRESSION_DEG` below the horizon.
     """
     p = Path(path)
     intr = load_intrinsics(p)
@@ -175,7 +204,10 @@ def load_camera(path: str | Path, T_robot_camera: Transform3D | None = None) -> 
         except InputError as exc:
             got = " ".join(str(exc.got).split())  # Transform3D prints the matrix over several lines
             raise CalibrationError(p, f"key 'T_robot_camera': {exc.expected}", got) from None
-    return Camera(intr, T_robot_camera)
+    try:
+        return Camera(intr, T_robot_camera)
+    except InputError as exc:  # a camera below the ground, or not looking at it
+        raise CalibrationError(p, f"key 'T_robot_camera': {exc.expected}", exc.got) from None
 
 
 def _fmt(values: np.ndarray) -> str:

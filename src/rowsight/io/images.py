@@ -1,7 +1,9 @@
 """Image files: decoding, natural-order listing, and the image-folder and MOTChallenge frame sources.
 
 Images are decoded with OpenCV into ``(H, W, 3)`` uint8 BGR arrays (grey images are expanded to three
-channels, 16-bit images are reduced to 8 bits, alpha is dropped). Folders are listed in *natural* order
+channels, 16-bit images are reduced to 8 bits by keeping the high byte, alpha is dropped). A grey image has
+no colour for a vegetation index to find: :class:`rowsight.detect.vegetation.VegetationDetector` logs a
+warning on the first such frame rather than returning no plants silently. Folders are listed in *natural* order
 (``2.jpg`` before ``10.jpg``), which is the order frame indices follow.
 """
 

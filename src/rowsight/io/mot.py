@@ -21,9 +21,19 @@ from numpy.typing import NDArray
 from rowsight.core.boxes import xywh_to_xyxy, xyxy_to_xywh
 from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
+from rowsight.core.files import write_text_atomic
+from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
 from rowsight.core.tracks import Tracks
 
 log = logging.getLogger(__name__)
+
+#: Largest frame number accepted in a MOTChallenge file (about 9 hours at 30 Hz). Consumers build
+#: per-frame tables up to the largest frame, so one stray row at frame 99,999,999 would hang them.
+MAX_FRAME_NUMBER = 1_000_000
+#: Largest absolute box coordinate or size, pixels.
+MAX_COORD_PX = 1e6
+#: Largest absolute object id (ids are stored as int64 and written with %d).
+MAX_ID = 2**31 - 1
 
 _COLUMNS = ("frame", "id", "left", "top", "width", "height", "score", "class", "visibility", "z")
 _SEPARATORS = re.compile(r"[\s;]+")
@@ -38,7 +48,7 @@ class SeqInfo:
     seq_length: int
     width_px: int
     height_px: int
-    frame_rate_hz: float = 30.0
+    frame_rate_hz: float = DEFAULT_FRAME_RATE_HZ
     im_dir: str = "img1"
     im_ext: str = ".jpg"
 
@@ -87,6 +97,9 @@ def read_seqinfo(path: str | Path) -> SeqInfo:
             raise InputError(p, f"key {key!r} as {conv.__name__}", repr(raw)) from None
         if conv in (int, float) and (not math.isfinite(float(value)) or float(value) <= 0):  # type: ignore[arg-type]
             raise InputError(p, f"key {key!r} > 0", repr(raw))
+        top = _SEQINFO_MAX.get(key)
+        if top is not None and float(value) > top:  # type: ignore[arg-type]
+            raise InputError(p, f"key {key!r} at most {top:g}", repr(raw))
         return value
 
     return SeqInfo(
@@ -94,10 +107,16 @@ def read_seqinfo(path: str | Path) -> SeqInfo:
         seq_length=int(get("seqLength", int)),  # type: ignore[call-overload]
         width_px=int(get("imWidth", int)),  # type: ignore[call-overload]
         height_px=int(get("imHeight", int)),  # type: ignore[call-overload]
-        frame_rate_hz=float(get("frameRate", float, 30.0)),  # type: ignore[arg-type]
+        frame_rate_hz=float(get("frameRate", float, DEFAULT_FRAME_RATE_HZ)),  # type: ignore[arg-type]
         im_dir=str(get("imDir", str, "img1")),
         im_ext=_dotted(str(get("imExt", str, ".jpg"))),
     )
+
+
+#: Upper bounds of seqinfo.ini's numbers (a length or size from input bounds every table built from it).
+_SEQINFO_MAX: dict[str, float] = {
+    "seqLength": MAX_FRAME_NUMBER, "imWidth": 65_535, "imHeight": 65_535, "frameRate": 1000.0,
+}
 
 
 def _dotted(ext: str) -> str:
@@ -202,31 +221,36 @@ class MotRecords:
         return int(self.frame.max()) if len(self) else 0
 
 
-def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
+def read_mot(path: str | Path, *, drop_duplicates: bool = True, max_frame: int | None = None) -> MotRecords:
     """Read a MOTChallenge text file (gt, det or tracker output).
 
     Args:
         path: The file.
         drop_duplicates: Keep only the first row of a repeated ``(frame, id)`` pair (ids ≥ 0), with a
             warning. Real ground truth has such slips (LettuceMOT B&F1 lists plant 14 twice at frame 41).
+        max_frame: Largest frame number allowed, e.g. ``seqinfo.ini``'s ``seqLength`` (see
+            :func:`read_sequence_mot`); ``None``: :data:`MAX_FRAME_NUMBER`.
 
     Values are comma-separated (whitespace- or semicolon-separated files are accepted too). Empty
-    values in columns 7–10 read as -1.
+    values in columns 7–10 read as -1. Rows may have different numbers of values (6–10; further values
+    are ignored): each row is read on its own.
 
     Raises:
         InputError: Unreadable file, a row with fewer than 6 values, a non-numeric or non-finite value
-            in the first 6 columns, a negative width or height, a non-integer id, or a frame number
-            that is not a 1-based integer. The message names the file and line, e.g.
+            in the first 6 columns, a negative width or height, a non-integer id, a frame number that is
+            not a 1-based integer or is beyond *max_frame* (or :data:`MAX_FRAME_NUMBER`), or a box
+            coordinate beyond :data:`MAX_COORD_PX`. The message names the file and line, e.g.
             ``gt.txt:12: expected 1-based integer frame numbers, got 0``.
     """
     p = Path(path)
+    limit = MAX_FRAME_NUMBER if max_frame is None else min(int(max_frame), MAX_FRAME_NUMBER)
     try:
         text = p.read_text(errors="replace")
     except OSError as exc:
         raise InputError(p, "a readable MOTChallenge text file", exc.strerror or str(exc)) from None
-    a = _parse_uniform(text)
+    a = _parse_uniform(text, limit)
     if a is None:
-        a = _parse_rows(p, text)
+        a = _parse_rows(p, text, limit, "seqLength in seqinfo.ini" if limit != MAX_FRAME_NUMBER else None)
     if a is None:
         return MotRecords.empty()
     rec = MotRecords(
@@ -240,7 +264,7 @@ def read_mot(path: str | Path, *, drop_duplicates: bool = True) -> MotRecords:
     return keep_first_rows(rec, p) if drop_duplicates else rec
 
 
-def _parse_uniform(text: str) -> NDArray[np.float64] | None:
+def _parse_uniform(text: str, max_frame: int = MAX_FRAME_NUMBER) -> NDArray[np.float64] | None:
     """Fast path: every line has the same number (6–10) of comma-separated finite numbers that pass the
     checks of :func:`_parse_rows`. Returns ``(N, 9)``, or ``None`` to fall back to the line-by-line parser
     (which also produces the exact error message)."""
@@ -252,6 +276,8 @@ def _parse_uniform(text: str) -> NDArray[np.float64] | None:
     ncol = lines[0].count(",") + 1
     if not 6 <= ncol <= 10 or text.count(",") != len(lines) * (ncol - 1):
         return None
+    if any(ln.count(",") != ncol - 1 for ln in lines):  # equal totals can hide rows of different lengths
+        return None
     try:
         a = np.array(",".join(lines).replace("\r", "").split(","), dtype=np.float64).reshape(len(lines), ncol)
     except ValueError:
@@ -260,12 +286,15 @@ def _parse_uniform(text: str) -> NDArray[np.float64] | None:
         return None
     if (a[:, 1] != np.round(a[:, 1])).any() or (a[:, 4] < 0).any() or (a[:, 5] < 0).any():
         return None
+    if (a[:, 0] > max_frame).any() or (np.abs(a[:, 1]) > MAX_ID).any() or (np.abs(a[:, 2:6]) > MAX_COORD_PX).any():
+        return None
     if ncol < 9:
         a = np.hstack([a, np.full((len(a), 9 - ncol), -1.0)])
     return a[:, :9]
 
 
-def _parse_rows(p: Path, text: str) -> NDArray[np.float64] | None:
+def _parse_rows(p: Path, text: str, max_frame: int = MAX_FRAME_NUMBER,
+                limit_name: str | None = None) -> NDArray[np.float64] | None:
     """Line-by-line parser with one-line errors naming file, line and column."""
     rows: list[list[float]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
@@ -294,13 +323,36 @@ def _parse_rows(p: Path, text: str) -> NDArray[np.float64] | None:
             vals.append(v)
         if vals[0] < 1 or vals[0] != round(vals[0]):
             raise InputError(where, "1-based integer frame numbers", parts[0])
+        if vals[0] > max_frame:
+            bound = f"{max_frame} ({limit_name or 'rowsight.io.mot.MAX_FRAME_NUMBER'})"
+            raise InputError(where, f"frame numbers up to {bound}", parts[0])
         if vals[1] != round(vals[1]):
             raise InputError(where, "an integer id", parts[1])
+        if abs(vals[1]) > MAX_ID:
+            raise InputError(where, f"an id within ±{MAX_ID}", parts[1])
         if vals[4] < 0 or vals[5] < 0:
             raise InputError(where, "non-negative width and height", f"{vals[4]:g}, {vals[5]:g}")
+        if max(abs(v) for v in vals[2:6]) > MAX_COORD_PX:
+            raise InputError(where, f"box values (left, top, width, height) within ±{MAX_COORD_PX:g} px",
+                             ", ".join(parts[2:6]))
         vals += [-1.0] * (9 - len(vals))
         rows.append(vals[:9])
     return np.asarray(rows, dtype=np.float64) if rows else None
+
+
+def read_sequence_mot(path: str | Path, seq_length: int | None, *, drop_duplicates: bool = True) -> MotRecords:
+    """Read a sequence's ``det.txt`` / ``gt.txt`` with frame numbers bounded by its ``seqLength``.
+
+    Args:
+        path: The MOTChallenge file.
+        seq_length: ``SeqInfo.seq_length`` of the sequence (``None``: :data:`MAX_FRAME_NUMBER` only).
+        drop_duplicates: As in :func:`read_mot`.
+
+    Raises:
+        InputError: As :func:`read_mot`; a row beyond ``seqLength`` is refused with its line, e.g.
+            ``det.txt:301: expected frame numbers up to 300 (seqLength in seqinfo.ini), got 99999999``.
+    """
+    return read_mot(path, drop_duplicates=drop_duplicates, max_frame=seq_length)
 
 
 def keep_first_rows(rec: MotRecords, source: str | Path) -> MotRecords:
@@ -368,9 +420,7 @@ def write_mot(path: str | Path, rec: MotRecords, kind: str = "tracks") -> None:
     text = format_mot_rows(rec, kind)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(p)
+    write_text_atomic(p, text, "the MOTChallenge file")
 
 
 def detections_to_mot(detections: Mapping[int, Detections]) -> MotRecords:

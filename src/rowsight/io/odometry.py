@@ -39,6 +39,13 @@ REQUIRED_COLUMNS: tuple[str, ...] = ("frame", "t_s", "x_odom_m", "y_odom_m", "ya
 OPTIONAL_COLUMNS: tuple[str, ...] = ("speed_mps",)
 _HEADER_HINT = "frame,t_s,x_odom_m,y_odom_m,yaw_odom_rad[,speed_mps]"
 
+#: Fastest plausible ground speed of a field robot, m/s (from the positions or the speed column).
+MAX_SPEED_MPS = 10.0
+#: Fastest plausible heading change, rad/s (about 170°/s). Yaw written in degrees exceeds it at once.
+MAX_YAW_RATE_RAD_S = 3.0
+#: Longest plausible time between two consecutive frames, seconds (a longer one: t_s not in seconds).
+MAX_FRAME_INTERVAL_S = 10.0
+
 
 def _frozen(a: NDArray[Any]) -> NDArray[Any]:
     a.setflags(write=False)
@@ -158,7 +165,8 @@ def read_odometry_csv(path: str | Path) -> OdometryTrack:
             required column (``odo.csv:1: expected a header with column 'yaw_odom_rad' …``), a row with
             the wrong number of values, a non-numeric or non-finite value
             (``odo.csv:7: expected a number in column 'x_odom_m', got 'abc'``), a frame number that is
-            not a positive integer, or a frame listed twice.
+            not a positive integer, or a frame listed twice; or values that fail :func:`check_odometry`
+            (time going backwards, yaw in degrees, implausible speeds).
     """
     p = Path(path)
     try:
@@ -179,6 +187,7 @@ def read_odometry_csv(path: str | Path) -> OdometryTrack:
                              f"columns {','.join(header)}")
     col = {name: header.index(name) for name in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if name in header}
     rows: list[tuple[float, ...]] = []
+    row_lines: list[int] = []
     first_line: dict[int, int] = {}
     for lineno, row in zip((i for i, _ in lines[1:]), csv.reader(t for _, t in lines[1:]), strict=True):
         if len(row) != len(header):
@@ -197,15 +206,84 @@ def read_odometry_csv(path: str | Path) -> OdometryTrack:
         values.append(_number(p, lineno, "speed_mps", row[col["speed_mps"]], allow_nan=True)
                       if "speed_mps" in col else math.nan)
         rows.append(tuple(values))
+        row_lines.append(lineno)
     if not rows:
         return OdometryTrack.empty()
     a = np.asarray(rows, dtype=np.float64)
     track = OdometryTrack(a[:, 0].astype(np.int64), a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5])
-    back = np.flatnonzero(np.diff(track.t_s) < 0)
-    if len(back):
-        log.warning("%s: t_s decreases at %d frame(s), first at frame %d",
-                    p, len(back), track.frame[back[0] + 1])
+    line_of = dict(zip(a[:, 0].astype(np.int64).tolist(), row_lines, strict=True))
+    check_odometry(track, p, [line_of[int(f)] for f in track.frame])
     return track
+
+
+def check_odometry(track: OdometryTrack, source: str | Path | None = None,
+                   lines: list[int] | None = None) -> None:
+    """Refuse odometry whose times, units or ranges are implausible (checked between consecutive frames).
+
+    * ``t_s`` must increase with the frame number (time going backwards or standing still is a broken
+      log), by at most :data:`MAX_FRAME_INTERVAL_S` per frame (``t_s`` in milliseconds or nanoseconds);
+    * the speed from the positions and the ``speed_mps`` column must stay within :data:`MAX_SPEED_MPS`
+      (positions in millimetres, or a jump);
+    * the heading may change by at most :data:`MAX_YAW_RATE_RAD_S` (after wrapping the step to ±π):
+      a yaw written in degrees fails here at the first turn or jitter, and would otherwise move every plant
+      in the tracker's map (and spray it twice).
+
+    Args:
+        track: The odometry, sorted by frame.
+        source: The file (named in messages).
+        lines: The file's line of each row of *track* (named in messages), or ``None``.
+
+    Raises:
+        InputError: One line naming the file and line, what was expected and what came.
+    """
+    n = len(track)
+    if n == 0:
+        return
+    frame = track.frame
+
+    def where(i: int) -> str | None:
+        if lines is not None:
+            return f"{source}:{lines[i]}" if source is not None else f"line {lines[i]}"
+        return f"{source} (frame {frame[i]})" if source is not None else f"odometry frame {frame[i]}"
+
+    assert track.speed_mps is not None  # set by __post_init__
+    fast = np.flatnonzero(np.abs(np.nan_to_num(track.speed_mps)) > MAX_SPEED_MPS)
+    if len(fast):
+        i = int(fast[0])
+        raise InputError(where(i), f"speed_mps within ±{MAX_SPEED_MPS:g} m/s", f"{track.speed_mps[i]:g}")
+    if n < 2:
+        return
+    dt = np.diff(track.t_s)
+    bad = np.flatnonzero(dt <= 0)
+    if len(bad):
+        i = int(bad[0]) + 1
+        prev = f"line {lines[i - 1]}" if lines is not None else f"frame {frame[i - 1]}"
+        verb = "going backwards" if dt[i - 1] < 0 else "standing still"
+        raise InputError(where(i), f"t_s increasing with the frame number (frame {frame[i]} after frame "
+                         f"{frame[i - 1]})", f"t_s={track.t_s[i]:g} after t_s={track.t_s[i - 1]:g} on {prev}: "
+                         f"time {verb}")
+    per_frame = dt / np.diff(frame)
+    slow = np.flatnonzero(per_frame > MAX_FRAME_INTERVAL_S)
+    if len(slow):
+        i = int(slow[0]) + 1
+        raise InputError(where(i), f"t_s in seconds (at most {MAX_FRAME_INTERVAL_S:g} s per frame)",
+                         f"{per_frame[i - 1]:g} s per frame")
+    speed = np.hypot(np.diff(track.x_odom_m), np.diff(track.y_odom_m)) / dt
+    fast = np.flatnonzero(speed > MAX_SPEED_MPS)
+    if len(fast):
+        i = int(fast[0]) + 1
+        raise InputError(where(i), f"positions in metres moving at most {MAX_SPEED_MPS:g} m/s",
+                         f"{speed[i - 1]:.3g} m/s since the previous frame")
+    step = np.diff(track.yaw_odom_rad)
+    wrapped = (step + math.pi) % (2 * math.pi) - math.pi
+    rate = np.abs(wrapped) / dt
+    spin = np.flatnonzero(rate > MAX_YAW_RATE_RAD_S)
+    if len(spin):
+        i = int(spin[0]) + 1
+        hint = " (yaw in degrees? the column is yaw_odom_rad)" if abs(math.radians(step[i - 1])) / dt[i - 1] \
+            <= MAX_YAW_RATE_RAD_S else ""
+        raise InputError(where(i), f"yaw_odom_rad in radians turning at most {MAX_YAW_RATE_RAD_S:g} rad/s",
+                         f"a step of {step[i - 1]:g} in {dt[i - 1]:.3g} s{hint}")
 
 
 def write_odometry_csv(path: str | Path, track: OdometryTrack) -> None:

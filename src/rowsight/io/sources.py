@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.errors import InputError
 from rowsight.core.frame import Frame
+from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ as DEFAULT_FRAME_RATE_HZ  # re-exported for the sources
 from rowsight.io.odometry import OdometryTrack, read_odometry_csv
 
 if TYPE_CHECKING:
@@ -42,8 +43,8 @@ log = logging.getLogger(__name__)
 
 #: Individual warnings logged per skip reason and iteration before they are only summarised.
 MAX_WARNINGS_PER_REASON = 3
-#: Frame rate assumed when neither the caller nor the source gives one.
-DEFAULT_FRAME_RATE_HZ = 30.0
+#: Highest frame rate accepted from the caller, Hz.
+MAX_FRAME_RATE_HZ = 1000.0
 
 
 @dataclass
@@ -145,6 +146,8 @@ class FrameSource(ABC):
             rate = math.nan
         if not math.isfinite(rate) or rate <= 0:
             raise InputError("frame_rate_hz", "a positive frame rate in Hz", repr(frame_rate_hz))
+        if rate > MAX_FRAME_RATE_HZ:
+            raise InputError("frame_rate_hz", f"a frame rate up to {MAX_FRAME_RATE_HZ:g} Hz", repr(frame_rate_hz))
         return rate
 
     # ------------------------------------------------------------------ kinds implement these

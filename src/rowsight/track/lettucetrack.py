@@ -70,6 +70,7 @@ from rowsight.core.boxes import box_centers, box_iou, clip_boxes
 from rowsight.core.camera import Camera
 from rowsight.core.detections import Detections
 from rowsight.core.frame import Odometry
+from rowsight.core.rig import RIG_IMAGE_HEIGHT_PX, RIG_IMAGE_WIDTH_PX
 from rowsight.core.tracks import Tracks
 from rowsight.track.base import TRACKERS
 from rowsight.track.kalman import BoxKalman
@@ -83,7 +84,7 @@ class LettuceTrackConfig:
     """Settings of :class:`LettuceTracker` (mirrors its constructor, less ``camera``)."""
 
     num_lanes: int = 2
-    image_size: tuple[int, int] = (810, 1080)
+    image_size: tuple[int, int] = (RIG_IMAGE_WIDTH_PX, RIG_IMAGE_HEIGHT_PX)
     c1: float = 0.01
     c2: float = 0.01
     cw: float = 1.0
@@ -104,7 +105,7 @@ def neighbour_features(
     boxes: NDArray[np.float64],
     lanes: NDArray[np.int64],
     weights: tuple[float, float, float, float] | NDArray[np.float64] = (0.01, 0.01, 1.0, 1.0),
-    height_px: int = 1080,
+    height_px: int = RIG_IMAGE_HEIGHT_PX,
     border_margin_px: float = 2.0,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
     """In-lane neighbours and the LettuceTrack feature (eq. 3) of each plant.
@@ -207,7 +208,7 @@ class LettuceTracker:
         self,
         camera: Camera | None = None,
         num_lanes: int = 2,
-        image_size: tuple[int, int] = (810, 1080),
+        image_size: tuple[int, int] = (RIG_IMAGE_WIDTH_PX, RIG_IMAGE_HEIGHT_PX),
         c1: float = 0.01,
         c2: float = 0.01,
         cw: float = 1.0,

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.errors import InputError
+from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
 
 
 class VideoSink:
@@ -21,7 +22,7 @@ class VideoSink:
         max_width_px: Frames wider than this are scaled down (keeps files small).
     """
 
-    def __init__(self, path: str | Path, fps: float = 30.0, max_width_px: int = 810) -> None:
+    def __init__(self, path: str | Path, fps: float = DEFAULT_FRAME_RATE_HZ, max_width_px: int = 810) -> None:
         self.path = Path(path)
         self.fps = fps
         self.max_width_px = max_width_px

@@ -17,6 +17,30 @@ from rowsight.core.errors import InputError
 from rowsight.core.registry import Registry
 
 
+class ToolCommand(Protocol):
+    """One tool state change (``rowsight.act.spray.ValveCommand`` is one).
+
+    ``t_s`` is when the treatment starts or stops on the ground, ``command_t_s`` when to send the command
+    (seconds); ``nozzle`` the tool (nozzle, gripper, arm nozzle) index; ``plant_id`` the plant it acts for
+    (-1 for none); ``action`` ``"open"`` or ``"close"``.
+    """
+
+    @property
+    def t_s(self) -> float: ...
+
+    @property
+    def command_t_s(self) -> float: ...
+
+    @property
+    def nozzle(self) -> int: ...
+
+    @property
+    def plant_id(self) -> int: ...
+
+    @property
+    def action(self) -> str: ...
+
+
 @dataclass(frozen=True)
 class DriverResult:
     """The outcome of one driver command.

@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from rowsight.act.drivers import exit_guard
 from rowsight.act.drivers.base import DRIVERS, DriverResult, nozzle_map
 from rowsight.core.errors import RowsightError
 
@@ -73,6 +74,7 @@ class GpioRelayDriver:
             self.close()
             raise RowsightError(f"gpio valve driver: cannot set up pins {self._pins}: {exc}") from None
         self._closed = False
+        exit_guard.guard(self)  # valves off at process exit and on SIGTERM
 
     @property
     def nozzles(self) -> tuple[int, ...]:
@@ -110,3 +112,4 @@ class GpioRelayDriver:
                 pass
         self._devices = {}
         self._closed = True
+        exit_guard.release(self)

@@ -11,25 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Protocol
 
-from rowsight.act.drivers.base import DriverResult, ValveDriver
-
-
-class _Command(Protocol):
-    """What :meth:`SafeValveBank.apply` reads of a command (``rowsight.act.spray.ValveCommand`` has it)."""
-
-    @property
-    def command_t_s(self) -> float: ...
-
-    @property
-    def nozzle(self) -> int: ...
-
-    @property
-    def plant_id(self) -> int: ...
-
-    @property
-    def action(self) -> str: ...
+from rowsight.act.drivers.base import DriverResult, ToolCommand, ValveDriver
 
 
 @dataclass(frozen=True)
@@ -88,7 +71,7 @@ class SafeValveBank:
             self._trip(t_s, nozzle, result.reason, plant_id if open else -1)
         return result
 
-    def apply(self, commands: Iterable[_Command]) -> list[DriverResult]:
+    def apply(self, commands: Iterable[ToolCommand]) -> list[DriverResult]:
         """Send each command (at its ``command_t_s``) in order; one result per command."""
         return [self.set(c.nozzle, c.action == "open", c.command_t_s, c.plant_id) for c in commands]
 

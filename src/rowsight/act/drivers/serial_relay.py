@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from rowsight.act.drivers import exit_guard
 from rowsight.act.drivers.base import DRIVERS, DriverResult, nozzle_map
 from rowsight.core.errors import InputError, RowsightError
 
@@ -93,6 +94,7 @@ class SerialRelayDriver:
                 raise RowsightError(f"serial valve driver: cannot open {port!r}: {exc}") from None
         self._port = serial_port
         self._closed = False
+        exit_guard.guard(self)  # valves off at process exit and on SIGTERM
 
     @property
     def nozzles(self) -> tuple[int, ...]:
@@ -142,3 +144,4 @@ class SerialRelayDriver:
         except Exception:  # best effort on shutdown
             pass
         self._closed = True
+        exit_guard.release(self)

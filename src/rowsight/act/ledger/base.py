@@ -19,6 +19,21 @@ Recommended ordering for a sprayer (claim before spray):
 
 A crash between 1 and 3 leaves the treatment ``"planned"``: the plant may or may not have been sprayed,
 and it is never sprayed again (at most once); the app reports such plants instead of re-spraying them.
+
+**Plant identity.** A plant id is the id one run's tracker gave the plant; it means nothing to another run
+(a fresh tracker counts from 1 again). Plants and treatments are therefore kept per run. A claim is
+refused when
+
+* the same run already treats that plant id with that kind (as before), or
+* another run of the same field treated, with that kind, a plant whose recorded field position lies
+  within ``radius_m`` of the claimed plant plus the ledger's ``same_plant_tolerance_m``
+  (:data:`SAME_PLANT_TOLERANCE_M` by default; an argument of :func:`rowsight.act.ledger.open_ledger`):
+  the same plant, seen by another run. Positions are the latest recorded ones of both plants, in the
+  field frame, so runs over one field must share that frame.
+
+The tolerance absorbs the difference between two runs' estimates of one plant's position; keep it well
+below the gap between neighbouring plants' canopies (a larger one refuses neighbours, a smaller one lets
+a re-localised second run treat a plant again).
 """
 
 from __future__ import annotations
@@ -29,7 +44,39 @@ from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any, Protocol, runtime_checkable
 
-from rowsight.core.errors import InputError
+from rowsight.core.errors import InputError, RowsightError
+
+#: Default ``same_plant_tolerance_m`` (metres): a treated plant of another run counts as the claimed plant
+#: when its recorded position lies within the claimed plant's radius plus this distance.
+SAME_PLANT_TOLERANCE_M: float = 0.05
+#: Run meta keys that identify what a run is over: resuming a run with another value is refused.
+RUN_IDENTITY_KEYS: tuple[str, ...] = ("source", "tracker")
+#: Longest run name, field name or treatment kind accepted.
+MAX_NAME_CHARS = 200
+_INT64 = (-(2**63), 2**63 - 1)
+
+
+class LedgerError(RowsightError):
+    """The ledger's storage failed: the database server went away, the disk is full, the file is read-only.
+
+    The message is one line naming the ledger (a PostgreSQL URL with its password redacted) and says
+    whether the failed write may have been stored.
+    """
+
+
+def check_name(source: str | None, what: str, value: Any) -> str:
+    """A run name, field name or treatment kind: a non-empty string of printable characters.
+
+    Raises:
+        InputError: empty, not a string, too long, or with control characters (NUL included).
+    """
+    if not isinstance(value, str) or not value:
+        raise InputError(source, f"a non-empty {what}", repr(value))
+    if len(value) > MAX_NAME_CHARS:
+        raise InputError(source, f"a {what} of at most {MAX_NAME_CHARS} characters", f"{len(value)} characters")
+    if not value.isprintable():
+        raise InputError(source, f"a {what} without control characters", repr(value))
+    return value
 
 #: Treatment statuses: claimed but not yet sprayed; valve-open committed; driver fault.
 TREATMENT_STATUSES: tuple[str, ...] = ("planned", "sprayed", "failed")
@@ -42,9 +89,12 @@ VALVE_ACTIONS: tuple[str, ...] = ("open", "close")
 
 def _as_int(owner: str, name: str, value: Any) -> int:
     try:
-        return operator.index(value)
+        out = operator.index(value)
     except TypeError:
         raise InputError(None, f"an integer {owner}.{name}", repr(value)) from None
+    if not _INT64[0] <= out <= _INT64[1]:
+        raise InputError(None, f"a 64-bit integer {owner}.{name}", repr(value))
+    return out
 
 
 def _as_float(owner: str, name: str, value: Any, *, min_value: float | None = None) -> float:
@@ -79,7 +129,8 @@ class PlantRecord:
     """One plant of the field map, as upserted by a frame commit.
 
     Attributes:
-        plant_id: the tracker's id, unique within the field and never reused.
+        plant_id: the run's tracker id, unique within the run and never reused (another run's tracker may
+            give the same id to another plant: the ledger keeps plants per run).
         x_field_m, y_field_m: position in the field frame (metres).
         radius_m: canopy radius (metres, >= 0).
         class_id: crop/weed class.
@@ -112,7 +163,7 @@ class Treatment:
     """One treatment of one plant: a claim, and what became of it.
 
     Attributes:
-        plant_id: the treated plant (in the run's field).
+        plant_id: the treated plant (an id of the claiming run, in its field).
         kind: treatment kind (``"spray"``, ``"fertilize"``, …); a plant is treated at most once per kind.
         t_s, frame: time and frame of the claim (the commit that carried it).
         dose_ml: planned dose (millilitres, >= 0).
@@ -144,6 +195,7 @@ class Treatment:
         )
         if not isinstance(self.kind, str) or not self.kind:
             raise InputError(None, "a non-empty string Treatment.kind", repr(self.kind))
+        check_name(None, "Treatment.kind", self.kind)
         object.__setattr__(self, "status", _choice("Treatment", "status", self.status, TREATMENT_STATUSES))
 
 
@@ -182,8 +234,9 @@ class FrameCommit:
         x_robot_field_m, y_robot_field_m, yaw_robot_rad: robot pose ``T_field_robot`` at this frame.
         plants: plant upserts.
         claims: new treatments, all ``"planned"``, with this commit's ``run_id`` and ``frame``; a claim
-            for a plant already treated with that kind in the field is rejected (see
-            :class:`CommitResult`), never raised.
+            for a plant already treated with that kind in the field (by this run, or by another run at
+            that position: see the module's *plant identity*) is rejected (see :class:`CommitResult`),
+            never raised.
         status_updates: ``(plant_id, kind, status)`` for treatments this run claimed;
             ``"planned"`` may become ``"sprayed"`` or ``"failed"``, or be ``"released"`` (the claim is
             deleted: it was never sprayed, so a later run may treat the plant); repeating a status is a
@@ -257,7 +310,8 @@ class CommitResult:
     Attributes:
         claimed: plant ids whose claim was recorded; only these may be treated.
         rejected: plant ids whose claim was refused because the plant already has a treatment of that
-            kind in the field (by any run, this one included).
+            kind in the field: by this run (same id), or by another run (a treated plant at that field
+            position).
         dropped_events: valve events of this commit that were not recorded because their plant's claim in
             the same commit was refused; the app must not send them.
     """
@@ -321,13 +375,21 @@ class Ledger(Protocol):
         Args:
             name: run name, unique within the field.
             field: field name; plants and the exactly-once rule are per field.
-            meta: JSON-serialisable description stored with a new run (ignored on resume).
+            meta: JSON-serialisable description stored with a new run. On resume, the values of
+                :data:`RUN_IDENTITY_KEYS` (``source``, ``tracker``) that both the stored and the given meta
+                hold must be equal: a run name reused for another source is refused (InputError naming the
+                run, both sources and how to start a new run), never resumed. Other keys are ignored.
             resume: False refuses (InputError) to reuse an existing name.
             contiguous: a new run's frames must then be numbered without gaps (``frame == last + 1``).
 
         Returns:
             The run, with ``last_frame`` and ``checkpoint`` of its last commit when resumed. Resuming a
-            finished run reopens it.
+            finished run reopens it. The ledger object remembers the run as the field's *current run*
+            (the default ``run_id`` of :meth:`is_treated` and :meth:`treated_ids`).
+
+        Raises:
+            InputError: bad names, ``resume=False`` and the name exists, another source or tracker than
+                the stored run's, or a resumed run whose checkpoint is damaged (not a JSON object).
         """
         ...
 
@@ -343,12 +405,28 @@ class Ledger(Protocol):
         """The run's last committed frame, None before its first commit."""
         ...
 
-    def is_treated(self, field: str, plant_id: int, kind: str) -> bool:
-        """Whether the plant has a treatment of that kind (any status: a claim counts)."""
+    def is_treated(self, field: str, plant_id: int, kind: str, run_id: int | None = None) -> bool:
+        """Whether run *run_id*'s plant *plant_id* is treated with *kind* (any status: a claim counts).
+
+        True when that run claimed it, or another run of the field treated a plant at its recorded
+        position (the claim rule; see the module's *plant identity*). A plant the run has not recorded
+        yet is False (its claim still decides). *run_id* defaults to the field's current run (the run
+        this ledger object last opened in *field*); with none, *plant_id* is matched against every run's
+        treatments by id alone (the schema-1 meaning; ids of two runs may name different plants).
+        """
         ...
 
-    def treated_ids(self, field: str, kind: str) -> set[int]:
-        """Plant ids with a treatment of that kind in the field (any status)."""
+    def treated_ids(self, field: str, kind: str, run_id: int | None = None) -> set[int]:
+        """Ids of run *run_id*'s plants that :meth:`is_treated` calls treated. *run_id* defaults as there;
+        with no run, the ids of every run's treatments of *kind* in the field."""
+        ...
+
+    def treated_at(
+        self, field: str, kind: str, x_field_m: float, y_field_m: float, radius_m: float,
+        exclude_run_id: int | None = None,
+    ) -> bool:
+        """Whether a plant at this field position (canopy radius *radius_m*) is treated with *kind* by any
+        run but *exclude_run_id*: the position half of the claim rule, for plants not yet recorded."""
         ...
 
     def treatments(self, field: str | None = None, run_id: int | None = None) -> list[Treatment]:
@@ -359,8 +437,8 @@ class Ledger(Protocol):
         """The run's valve events in commit order."""
         ...
 
-    def plants(self, field: str) -> list[PlantRecord]:
-        """The field's plants, by id."""
+    def plants(self, field: str, run_id: int | None = None) -> list[PlantRecord]:
+        """The field's plants (of one run when *run_id* is given), by run and id."""
         ...
 
     def runs(self, field: str | None = None) -> list[RunInfo]:
@@ -371,12 +449,14 @@ class Ledger(Protocol):
         """Check the ledger's own consistency; never raises for a damaged ledger, it reports.
 
         Checks: ``meta`` (app, schema version) and that every table and index exists (the unique index
-        included); no plant treated twice per kind per field; every treatment's plant, run (of the same
-        field) and frame exist; frames increase in commit order within each run, without gaps in a
+        included); no plant treated twice per kind per field (by one run, or by two runs at one position);
+        every run's meta is a JSON object; every treatment's plant, run (of the same field) and frame
+        exist; frames increase in commit order within each run, without gaps in a
         contiguous run; each checkpoint belongs to its run's last committed frame and is valid JSON;
         valve events name plants their run claimed; a ``"sprayed"`` treatment has a valve-open event;
         per run and nozzle, no second open before the close, a close names the opened plant, and a
-        finished run has every valve closed and no treatment left ``"planned"``.
+        finished run has every valve closed and no treatment left ``"planned"``. A damaged checkpoint is
+        reported like any other problem; treatments stay readable and exportable.
         """
         ...
 

@@ -10,7 +10,7 @@ import json
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from rowsight.act.ledger.base import LedgerCheck
+from rowsight.act.ledger.base import LedgerCheck, LedgerError
 from rowsight.act.ledger.schema import APP, INDEXES, SCHEMA_VERSION, TABLES
 
 if TYPE_CHECKING:
@@ -24,6 +24,14 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def _loads(text: Any) -> Any:
+    """Parsed JSON, or None when *text* is not JSON (or not text)."""
+    try:
+        return json.loads(text)
+    except (TypeError, ValueError):
+        return None
+
+
 def check_ledger(led: SqlLedger) -> LedgerCheck:
     """Run :meth:`rowsight.act.ledger.base.Ledger.check` on a SQL ledger (see there for what it checks)."""
     problems: list[str] = []
@@ -32,7 +40,7 @@ def check_ledger(led: SqlLedger) -> LedgerCheck:
         try:
             with led._guard():
                 return [tuple(r) for r in led._x(sql, params).fetchall()]
-        except led._db_error as exc:
+        except (led._db_error, LedgerError) as exc:
             problems.append(f"query failed ({_first_line(exc)}): {' '.join(sql.split()[:6])} …")
             return []
 
@@ -43,12 +51,32 @@ def check_ledger(led: SqlLedger) -> LedgerCheck:
 
     with led._snapshot():
         counts = _check_meta(led, q, problems)
-        report(q("SELECT field, plant_id, kind, COUNT(*) FROM treatments GROUP BY field, plant_id, kind "
-                 "HAVING COUNT(*) > 1 ORDER BY field, plant_id, kind"),
-               lambda r: f"plant {r[1]} in field {r[0]!r} has {r[3]} {r[2]!r} treatments (at most 1 allowed)")
-        report(q("SELECT t.field, t.plant_id, t.kind FROM treatments t LEFT JOIN plants p "
-                 "ON p.field = t.field AND p.plant_id = t.plant_id WHERE p.plant_id IS NULL"),
-               lambda r: f"{r[2]!r} treatment of plant {r[1]} in field {r[0]!r}: the plant is not in the ledger")
+        report(q("SELECT field, run_id, plant_id, kind, COUNT(*) FROM treatments "
+                 "GROUP BY field, run_id, plant_id, kind HAVING COUNT(*) > 1 ORDER BY field, run_id, plant_id, kind"),
+               lambda r: f"plant {r[2]} of run {r[1]} in field {r[0]!r} has {r[4]} {r[3]!r} treatments "
+                         "(at most 1 allowed)")
+        tol = float(getattr(led, "same_plant_tolerance_m", 0.0))
+        report(q("SELECT b.field, b.kind, b.run_id, b.plant_id, a.run_id, a.plant_id, "
+                 "(pa.x_field_m - pb.x_field_m) * (pa.x_field_m - pb.x_field_m) "
+                 "+ (pa.y_field_m - pb.y_field_m) * (pa.y_field_m - pb.y_field_m) "
+                 "FROM treatments b JOIN plants pb ON pb.field = b.field AND pb.run_id = b.run_id "
+                 "AND pb.plant_id = b.plant_id JOIN treatments a ON a.field = b.field AND a.kind = b.kind "
+                 "AND a.run_id <> b.run_id AND a.treatment_id < b.treatment_id JOIN plants pa "
+                 "ON pa.field = a.field AND pa.run_id = a.run_id AND pa.plant_id = a.plant_id "
+                 "WHERE pa.x_field_m BETWEEN pb.x_field_m - pb.radius_m - ? AND pb.x_field_m + pb.radius_m + ? "
+                 "AND (pa.x_field_m - pb.x_field_m) * (pa.x_field_m - pb.x_field_m) "
+                 "+ (pa.y_field_m - pb.y_field_m) * (pa.y_field_m - pb.y_field_m) "
+                 "<= (pb.radius_m + ?) * (pb.radius_m + ?) ORDER BY b.treatment_id", (tol, tol, tol, tol)),
+               lambda r: f"plant {r[3]} of run {r[2]} in field {r[0]!r} is treated {r[1]!r} at "
+                         f"{float(r[6]) ** 0.5:.3f} m from plant {r[5]} of run {r[4]}, treated before it: "
+                         f"one plant treated twice (tolerance {tol} m)")
+        report(q("SELECT t.field, t.plant_id, t.kind, t.run_id FROM treatments t LEFT JOIN plants p "
+                 "ON p.field = t.field AND p.run_id = t.run_id AND p.plant_id = t.plant_id WHERE p.plant_id IS NULL"),
+               lambda r: f"{r[2]!r} treatment of plant {r[1]} of run {r[3]} in field {r[0]!r}: "
+                         "the plant is not in the ledger")
+        for run_id, meta_json in q("SELECT run_id, meta_json FROM runs ORDER BY run_id"):
+            if not isinstance(_loads(meta_json), dict):
+                problems.append(f"run {run_id}: meta is not a JSON object (damaged)")
         report(q("SELECT t.plant_id, t.run_id, t.field FROM treatments t LEFT JOIN runs r ON r.run_id = t.run_id "
                  "WHERE r.run_id IS NULL OR r.field <> t.field"),
                lambda r: f"treatment of plant {r[0]} names run {r[1]}, which is not a run of field {r[2]!r}")
@@ -69,10 +97,9 @@ def check_ledger(led: SqlLedger) -> LedgerCheck:
         ):
             if frame != last:
                 problems.append(f"run {run_id}: checkpoint of frame {frame}, but last committed frame is {last}")
-            try:
-                json.loads(state)
-            except (TypeError, ValueError):
-                problems.append(f"run {run_id}: checkpoint is not valid JSON")
+            if not isinstance(_loads(state), dict):
+                problems.append(f"run {run_id}: checkpoint is damaged (not a JSON object): the run cannot be "
+                                "resumed; its treatments are intact")
         report(q("SELECT e.run_id, e.plant_id, COUNT(*) FROM valve_events e WHERE NOT EXISTS "
                  "(SELECT 1 FROM treatments t WHERE t.run_id = e.run_id AND t.plant_id = e.plant_id) "
                  "GROUP BY e.run_id, e.plant_id ORDER BY e.run_id, e.plant_id"),

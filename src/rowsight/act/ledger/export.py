@@ -2,7 +2,12 @@
 
 Positions are the treated plant's position from the ledger's plants table, in the local field frame
 (metres; x along the rows, y across them) — not WGS84. The GeoJSON says so in its ``rowsight_crs``
-member; GIS tools that assume longitude/latitude need a georeference of the field first.
+member; GIS tools that assume longitude/latitude need a georeference of the field first. Plant ids are
+per run (see :mod:`rowsight.act.ledger.base`): ``(field, run_id, plant_id)`` names a plant.
+
+A damaged ledger (a corrupt checkpoint, a treated plant missing) is exported as far as it can be, with its
+:meth:`~rowsight.act.ledger.base.Ledger.check` problems returned as warnings (:func:`export_report`). A
+write error names the user's file, never the temporary file beside it, and leaves no temporary file.
 """
 
 from __future__ import annotations
@@ -11,13 +16,14 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from rowsight.act.ledger.base import Ledger
 from rowsight.core.errors import InputError
+from rowsight.core.files import write_text_atomic
 
 FORMATS = ("csv", "geojson")
 
@@ -46,15 +52,13 @@ def treatment_rows(ledger: Ledger, field: str | None = None, run_id: int | None 
     if run_id is not None and run_id not in runs:
         raise InputError(None, f"a run id of the ledger{'' if field is None else f' in field {field!r}'}",
                          str(run_id))
-    plants: dict[str, dict[int, Any]] = {}
     rows = []
     for run in sorted(runs.values(), key=lambda r: r.run_id):
         if run_id is not None and run.run_id != run_id:
             continue
-        if run.field not in plants:
-            plants[run.field] = {p.plant_id: p for p in ledger.plants(run.field)}
+        own = {p.plant_id: p for p in ledger.plants(run.field, run_id=run.run_id)}
         for t in ledger.treatments(run_id=run.run_id):
-            p = plants[run.field].get(t.plant_id)
+            p = own.get(t.plant_id)
             rows.append({
                 "plant_id": t.plant_id, "kind": t.kind, "t_s": t.t_s, "frame": t.frame,
                 "x_field_m": p.x_field_m if p else math.nan, "y_field_m": p.y_field_m if p else math.nan,
@@ -90,22 +94,60 @@ def _geojson_text(rows: list[dict[str, Any]]) -> str:
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Write *text* to a temporary file beside *path*, fsync it, then rename it over *path*."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write an export atomically (:func:`rowsight.core.files.write_text_atomic`)."""
+    write_text_atomic(path, text, "the export")
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """What :func:`export_report` wrote.
+
+    Attributes:
+        path: the file written.
+        treatments: rows written (one per treatment).
+        warnings: the ledger's :meth:`~rowsight.act.ledger.base.Ledger.check` problems (a corrupt checkpoint,
+            a treated plant missing, …); the intact treatments were exported all the same.
+    """
+
+    path: Path
+    treatments: int
+    warnings: tuple[str, ...] = ()
+
+
+def export_report(
+    ledger: Ledger, out: str | Path, fmt: str = "csv", field: str | None = None, run_id: int | None = None,
+    *, check: bool = True,
+) -> ExportResult:
+    """Write the ledger's treatments to *out* (see :func:`export_treatments`) and report its problems.
+
+    Args:
+        ledger: an open ledger (read-only is enough).
+        out: the file to write; replaced atomically.
+        fmt: ``"csv"`` or ``"geojson"``.
+        field: only this field's treatments.
+        run_id: only this run's treatments.
+        check: run :meth:`Ledger.check` and return its problems as warnings.
+
+    Raises:
+        InputError: an unknown format, *out* is a directory, an unknown run id.
+        RowsightError: the file cannot be written (one line naming *out*).
+    """
+    if fmt not in FORMATS:
+        raise InputError(out, f"an export format, one of {', '.join(FORMATS)}", repr(fmt))
+    path = Path(out)
+    if path.is_dir():
+        raise InputError(path, "a file to write the export to", "a directory")
+    rows = treatment_rows(ledger, field=field, run_id=run_id)
+    write_atomic(path, _csv_text(rows) if fmt == "csv" else _geojson_text(rows))
+    warnings: tuple[str, ...] = ()
+    if check:
+        warnings = tuple(ledger.check().problems)
+    return ExportResult(path, len(rows), warnings)
 
 
 def export_treatments(
-    ledger: Ledger, out: str | Path, fmt: str = "csv", field: str | None = None, run_id: int | None = None
+    ledger: Ledger, out: str | Path, fmt: str = "csv", field: str | None = None, run_id: int | None = None,
+    on_warning: Callable[[str], None] | None = None,
 ) -> Path:
     """Write the ledger's treatments to *out*.
 
@@ -116,13 +158,14 @@ def export_treatments(
             field frame, metres).
         field: only this field's treatments.
         run_id: only this run's treatments.
+        on_warning: called with each problem :meth:`Ledger.check` finds (the export goes on); None skips
+            the check.
 
     Returns:
         The path written.
     """
-    if fmt not in FORMATS:
-        raise InputError(out, f"an export format, one of {', '.join(FORMATS)}", repr(fmt))
-    rows = treatment_rows(ledger, field=field, run_id=run_id)
-    path = Path(out)
-    write_atomic(path, _csv_text(rows) if fmt == "csv" else _geojson_text(rows))
-    return path
+    res = export_report(ledger, out, fmt=fmt, field=field, run_id=run_id, check=on_warning is not None)
+    if on_warning is not None:
+        for line in res.warnings:
+            on_warning(line)
+    return res.path

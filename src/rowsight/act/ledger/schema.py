@@ -1,23 +1,32 @@
-"""The ledger schema (shared by the SQLite and PostgreSQL backends) and the "is this ours?" check.
+"""The ledger schema (shared by the SQLite and PostgreSQL backends), its migration, and the "is this ours?"
+check.
 
-Schema version 1::
+Schema version 2::
 
     meta(key PK, value)                         app = 'rowsight-ledger', schema_version, created_utc, …
     runs(run_id PK, field, name, meta_json, contiguous 0/1, finished 0/1, created_utc)
                                                 UNIQUE (field, name)
     frames(frame_seq PK, run_id → runs, frame, t_s, x_robot_field_m, y_robot_field_m, yaw_robot_rad,
            committed_utc)                       UNIQUE (run_id, frame); frame_seq grows in commit order
-    plants(field, plant_id, x_field_m, y_field_m, radius_m, class_id, first_frame, last_frame,
-           first_t_s, last_t_s, run_id → runs) PK (field, plant_id)
+    plants(field, run_id → runs, plant_id, x_field_m, y_field_m, radius_m, class_id, first_frame,
+           last_frame, first_t_s, last_t_s)     PK (field, run_id, plant_id); INDEX plants_xy (field, x_field_m)
     treatments(treatment_id PK, field, plant_id, kind, run_id, frame, t_s, dose_ml, nozzle,
                x_robot_field_m, y_robot_field_m, yaw_robot_rad, status, status_frame)
-                                                (field, plant_id) → plants, (run_id, frame) → frames,
-                                                UNIQUE INDEX treatments_once (field, plant_id, kind)
+                                                (field, run_id, plant_id) → plants, (run_id, frame) → frames,
+                                                UNIQUE INDEX treatments_once (field, run_id, plant_id, kind)
     valve_events(event_id PK, run_id, frame, seq, t_s, nozzle, plant_id, action)
                                                 (run_id, frame) → frames, UNIQUE (run_id, frame, seq)
     checkpoints(run_id PK → runs, frame, state_json)   (run_id, frame) → frames; latest only
 
-``treatments_once`` is the exactly-once rule: a plant is treated at most once per kind per field.
+A plant id is the id one run's tracker gave it: plants and treatments are namespaced by run, so two runs
+whose trackers both count from 1 never overwrite each other. ``treatments_once`` keeps one run from
+treating its own plant twice; whether a plant of one run is a plant another run already treated is
+decided by field position when the claim is committed (see :mod:`rowsight.act.ledger.sql`).
+
+Version 1 keyed plants on ``(field, plant_id)`` and treatments on ``(field, plant_id, kind)``, so a second
+run's tracker ids overwrote the first run's plants. :func:`migration` rebuilds those two tables: every
+treatment keeps the plant row of its own run (the position stored in version 1 is copied when another run
+had overwritten it — that position may be the other run's).
 """
 
 from __future__ import annotations
@@ -27,10 +36,12 @@ from collections.abc import Iterable, Mapping
 from rowsight.core.errors import InputError
 
 APP = "rowsight-ledger"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Oldest schema version :func:`migration` can upgrade.
+OLDEST_MIGRATABLE = 1
 
 TABLES: tuple[str, ...] = ("meta", "runs", "frames", "plants", "treatments", "valve_events", "checkpoints")
-INDEXES: tuple[str, ...] = ("treatments_once", "treatments_run")
+INDEXES: tuple[str, ...] = ("treatments_once", "treatments_run", "plants_xy")
 
 _DDL: tuple[str, ...] = (
     """CREATE TABLE meta (
@@ -60,6 +71,7 @@ _DDL: tuple[str, ...] = (
     )""",
     """CREATE TABLE plants (
         field TEXT NOT NULL,
+        run_id {int} NOT NULL CONSTRAINT plants_run_fk REFERENCES runs (run_id),
         plant_id {int} NOT NULL,
         x_field_m {real} NOT NULL,
         y_field_m {real} NOT NULL,
@@ -69,9 +81,9 @@ _DDL: tuple[str, ...] = (
         last_frame {int} NOT NULL,
         first_t_s {real} NOT NULL,
         last_t_s {real} NOT NULL,
-        run_id {int} NOT NULL CONSTRAINT plants_run_fk REFERENCES runs (run_id),
-        PRIMARY KEY (field, plant_id)
+        PRIMARY KEY (field, run_id, plant_id)
     )""",
+    "CREATE INDEX plants_xy ON plants (field, x_field_m)",
     """CREATE TABLE treatments (
         treatment_id {pk},
         field TEXT NOT NULL,
@@ -87,10 +99,11 @@ _DDL: tuple[str, ...] = (
         yaw_robot_rad {real} NOT NULL,
         status TEXT NOT NULL CONSTRAINT treatments_status CHECK (status IN ('planned', 'sprayed', 'failed')),
         status_frame {int} NOT NULL,
-        CONSTRAINT treatments_plant_fk FOREIGN KEY (field, plant_id) REFERENCES plants (field, plant_id),
+        CONSTRAINT treatments_plant_fk FOREIGN KEY (field, run_id, plant_id)
+            REFERENCES plants (field, run_id, plant_id),
         CONSTRAINT treatments_frame_fk FOREIGN KEY (run_id, frame) REFERENCES frames (run_id, frame)
     )""",
-    "CREATE UNIQUE INDEX treatments_once ON treatments (field, plant_id, kind)",
+    "CREATE UNIQUE INDEX treatments_once ON treatments (field, run_id, plant_id, kind)",
     "CREATE INDEX treatments_run ON treatments (run_id, plant_id)",
     """CREATE TABLE valve_events (
         event_id {pk},
@@ -124,6 +137,53 @@ def ddl(*, pk: str, int_type: str, real: str) -> list[str]:
     return [s.format(pk=pk, int=int_type, real=real) for s in _DDL]
 
 
+_COPY_PLANT = ("x_field_m, y_field_m, radius_m, class_id, first_frame, last_frame, first_t_s, last_t_s")
+_COPY_TREATMENT = ("treatment_id, field, plant_id, kind, run_id, frame, t_s, dose_ml, nozzle, x_robot_field_m, "
+                   "y_robot_field_m, yaw_robot_rad, status, status_frame")
+
+
+def migration(from_version: int, *, pk: str, int_type: str, real: str) -> list[str]:
+    """The statements that upgrade a ledger of *from_version* to :data:`SCHEMA_VERSION`, in one dialect.
+
+    Run them in one write transaction, then set ``meta.schema_version``. Version 1 → 2 rebuilds
+    ``plants`` (now keyed per run) and ``treatments`` (its foreign key and unique index name the run): each
+    version-1 plant row becomes the row of the run that last wrote it, and a treatment of another run gets
+    a copy of that row (the only position version 1 kept). Treatment ids, and so the claim order, are kept.
+
+    Args:
+        from_version: the ledger's schema version (>= :data:`OLDEST_MIGRATABLE`).
+        pk, int_type, real: the dialect's types, as for :func:`ddl`.
+
+    Raises:
+        InputError: a version this rowsight cannot upgrade.
+    """
+    if from_version == SCHEMA_VERSION:
+        return []
+    if from_version != 1:
+        raise InputError(None, f"a ledger schema version from {OLDEST_MIGRATABLE} to {SCHEMA_VERSION}",
+                         f"schema version {from_version}")
+    new = [s for s in ddl(pk=pk, int_type=int_type, real=real)
+           if " plants " in s or " plants_xy " in s or " treatments " in s or "ON treatments " in s]
+    return [
+        "CREATE TABLE plants_v1 AS SELECT * FROM plants",
+        "CREATE TABLE treatments_v1 AS SELECT * FROM treatments",
+        "DROP TABLE treatments",
+        "DROP TABLE plants",
+        *new,
+        f"INSERT INTO plants (field, run_id, plant_id, {_COPY_PLANT}) "
+        f"SELECT field, run_id, plant_id, {_COPY_PLANT} FROM plants_v1",
+        f"INSERT INTO plants (field, run_id, plant_id, {_COPY_PLANT}) "
+        f"SELECT DISTINCT t.field, t.run_id, t.plant_id, "
+        + ", ".join(f"p.{c.strip()}" for c in _COPY_PLANT.split(","))
+        + " FROM treatments_v1 t JOIN plants_v1 p ON p.field = t.field AND p.plant_id = t.plant_id "
+        "WHERE p.run_id <> t.run_id",
+        f"INSERT INTO treatments ({_COPY_TREATMENT}) SELECT {_COPY_TREATMENT} FROM treatments_v1 "
+        "ORDER BY treatment_id",
+        "DROP TABLE plants_v1",
+        "DROP TABLE treatments_v1",
+    ]
+
+
 def meta_rows(created_utc: str, rowsight_version: str) -> list[tuple[str, str]]:
     """The ``meta`` rows of a new ledger."""
     return [
@@ -141,7 +201,8 @@ def _listing(names: Iterable[str], limit: int = 5) -> str:
 
 
 def classify(source: str, tables: Iterable[str], meta: Mapping[str, str] | None) -> str:
-    """Decide whether an existing database is empty (``"new"``) or a rowsight ledger (``"ledger"``).
+    """Decide whether an existing database is empty (``"new"``), a rowsight ledger (``"ledger"``) or a
+    ledger of an older schema version that :func:`migration` upgrades (``"old"``).
 
     Args:
         source: the file or URL, for messages.
@@ -165,13 +226,10 @@ def classify(source: str, tables: Iterable[str], meta: Mapping[str, str] | None)
         raise InputError(
             source, f"a rowsight ledger (meta.app = '{APP}')", f"meta.app = {app!r}; tables: {_listing(user)}"
         )
-    raw = meta.get("schema_version")
-    try:
-        version = int(raw) if raw is not None else None
-    except ValueError:
-        version = None
-    if version is None or version < 1:
-        raise InputError(source, "a rowsight ledger with an integer schema_version >= 1", repr(raw))
+    version = schema_version(meta)
+    if version is None or version < OLDEST_MIGRATABLE:
+        raise InputError(source, f"a rowsight ledger with an integer schema_version >= {OLDEST_MIGRATABLE}",
+                         repr(meta.get("schema_version")))
     if version > SCHEMA_VERSION:
         raise InputError(
             source, f"ledger schema version <= {SCHEMA_VERSION} (upgrade rowsight to open it)",
@@ -180,4 +238,13 @@ def classify(source: str, tables: Iterable[str], meta: Mapping[str, str] | None)
     missing = [t for t in TABLES if t not in user]
     if missing:
         raise InputError(source, "a complete rowsight ledger", f"missing tables: {', '.join(missing)}")
-    return "ledger"
+    return "ledger" if version == SCHEMA_VERSION else "old"
+
+
+def schema_version(meta: Mapping[str, str]) -> int | None:
+    """The ``meta.schema_version`` as an integer, None when missing or not an integer."""
+    raw = meta.get("schema_version")
+    try:
+        return int(raw) if raw is not None else None
+    except ValueError:
+        return None

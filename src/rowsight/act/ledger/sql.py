@@ -2,7 +2,14 @@
 
 A backend (``sqlite.py``, ``postgres.py``) supplies the connection and a few dialect hooks: how a write
 transaction and a read snapshot begin, how an insert reports the id it made (or that the row existed),
-the parameter style, and which tables and indexes exist.
+the parameter style, which tables and indexes exist, and how concurrent claims of one field are
+serialised (:meth:`SqlLedger._claim_lock`).
+
+Claims follow the plant-identity rule of :mod:`rowsight.act.ledger.base`: refused when this run already
+treats the plant id (the ``treatments_once`` index), or when another run of the field treated a plant whose
+recorded position lies within the claimed plant's radius plus ``same_plant_tolerance_m``. The position
+test runs inside the commit's transaction after :meth:`SqlLedger._claim_lock`, so two writers claiming one
+plant at once cannot both pass it.
 """
 
 from __future__ import annotations
@@ -16,16 +23,21 @@ from types import TracebackType
 from typing import Any, TypeVar
 
 from rowsight.act.ledger.base import (
+    RUN_IDENTITY_KEYS,
+    SAME_PLANT_TOLERANCE_M,
     CommitResult,
     FrameCommit,
     LedgerCheck,
+    LedgerError,
     PlantRecord,
     RunInfo,
     Treatment,
     ValveEvent,
+    check_name,
 )
 from rowsight.act.ledger.check import check_ledger
-from rowsight.core.errors import InputError, RowsightError
+from rowsight.act.ledger.schema import SCHEMA_VERSION, migration
+from rowsight.core.errors import InputError
 
 R = TypeVar("R")
 
@@ -64,6 +76,27 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def parse_checkpoint(state: Any) -> dict[str, Any] | None:
+    """A stored checkpoint as a dict; None when it is damaged (not JSON, not an object, not text)."""
+    try:
+        out = json.loads(state)
+    except (TypeError, ValueError):
+        return None
+    return out if isinstance(out, dict) else None
+
+
+# The position half of the claim rule: a plant of another run (p), treated (t) with the kind, within
+# distance d of (x, y). Parameters: field, kind, run to exclude, x - d, x + d, y - d, y + d, x, x, y, y, d * d.
+_NEAR_TREATED = (
+    "SELECT t.run_id, t.plant_id FROM treatments t JOIN plants p "
+    "ON p.field = t.field AND p.run_id = t.run_id AND p.plant_id = t.plant_id "
+    "WHERE t.field = ? AND t.kind = ? AND t.run_id <> ? "
+    "AND p.x_field_m BETWEEN ? AND ? AND p.y_field_m BETWEEN ? AND ? "
+    "AND (p.x_field_m - ?) * (p.x_field_m - ?) + (p.y_field_m - ?) * (p.y_field_m - ?) <= ? "
+    "ORDER BY t.treatment_id LIMIT 1"
+)
+
+
 class SqlLedger:
     """A :class:`~rowsight.act.ledger.base.Ledger` over a DB-API connection (subclassed per backend)."""
 
@@ -73,6 +106,30 @@ class SqlLedger:
     _db_error: type[BaseException] = Exception
     #: The driver's integrity (constraint) error.
     _integrity_error: type[BaseException] = Exception
+    #: Opened for reading only (``open_ledger(url, read_only=True)``): every write is refused.
+    _read_only: bool = False
+    #: Distance added to the claimed plant's radius in the plant-identity rule (metres).
+    same_plant_tolerance_m: float = SAME_PLANT_TOLERANCE_M
+    #: Schema version the ledger had when opened (before any migration).
+    opened_schema_version: int = SCHEMA_VERSION
+
+    def _init_common(self, *, read_only: bool, same_plant_tolerance_m: float) -> None:
+        """Set what both backends share; call first in a backend's ``__init__``."""
+        self._read_only = bool(read_only)
+        tol = float(same_plant_tolerance_m)
+        if not (tol >= 0.0 and tol < float("inf")):
+            raise InputError(None, "a finite same_plant_tolerance_m >= 0 (metres)", repr(same_plant_tolerance_m))
+        self.same_plant_tolerance_m = tol
+        self._current: dict[str, int] = {}
+
+    @property
+    def read_only(self) -> bool:
+        """True when opened for reading only."""
+        return self._read_only
+
+    def _writable(self) -> None:
+        if self._read_only:
+            raise LedgerError(f"{self._source}: the ledger was opened read-only; nothing can be recorded")
 
     # ------------------------------------------------------------------ dialect hooks
     def _sql(self, sql: str) -> str:
@@ -80,7 +137,7 @@ class SqlLedger:
 
     def _x(self, sql: str, params: tuple[Any, ...] = ()) -> Any:
         if self._conn is None:
-            raise RowsightError(f"{self._source}: the ledger is closed")
+            raise LedgerError(f"{self._source}: the ledger is closed")
         return self._conn.execute(self._sql(sql), params)
 
     def _write(self) -> AbstractContextManager[None]:
@@ -103,6 +160,27 @@ class SqlLedger:
         """Names of the tables and indexes in the ledger's database (or schema)."""
         raise NotImplementedError
 
+    def _claim_lock(self, field: str, kinds: list[str]) -> None:
+        """Inside a write transaction: serialise claims of *kinds* in *field* with other writers' (no-op
+        where a write transaction already excludes every other writer)."""
+
+    def _dialect_types(self) -> dict[str, str]:
+        """``pk``, ``int_type`` and ``real`` for :func:`rowsight.act.ledger.schema.ddl`."""
+        raise NotImplementedError
+
+    def _after_migration(self) -> None:
+        """Inside the migration's transaction, after its statements (e.g. reset identity sequences)."""
+
+    def _migrate(self, from_version: int) -> None:
+        """Upgrade the ledger's schema in the current write transaction (see
+        :func:`rowsight.act.ledger.schema.migration`)."""
+        for stmt in migration(from_version, **self._dialect_types()):
+            self._x(stmt)
+        self._after_migration()
+        self._x("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
+        self._x("INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT (key) DO UPDATE SET value = excluded.value",
+                (f"migrated_from_{from_version}_utc", utc_now()))
+
     def _run_write(self, body: Callable[[], R]) -> R:
         """Run *body* in one write transaction (a backend may retry it on a transient conflict)."""
         try:
@@ -117,13 +195,16 @@ class SqlLedger:
         *, contiguous: bool = False,
     ) -> RunInfo:
         """See :meth:`rowsight.act.ledger.base.Ledger.open_run`."""
-        for what, value in (("run name", name), ("field name", field)):
-            if not isinstance(value, str) or not value:
-                raise InputError(self._source, f"a non-empty {what}", repr(value))
+        check_name(self._source, "run name", name)
+        check_name(self._source, "field name", field)
+        if meta is not None and not isinstance(meta, dict):
+            raise InputError(self._source, "run meta as a dict", type(meta).__name__)
         meta_json = dumps(meta or {}, "run meta")
+        self._writable()
 
         def body() -> RunInfo:
-            row = self._x("SELECT run_id, finished FROM runs WHERE field = ? AND name = ?", (field, name)).fetchone()
+            sql = "SELECT run_id, finished, meta_json FROM runs WHERE field = ? AND name = ?"
+            row = self._x(sql, (field, name)).fetchone()
             if row is None:
                 run_id = self._insert(
                     "INSERT INTO runs (field, name, meta_json, contiguous, finished, created_utc) "
@@ -133,30 +214,73 @@ class SqlLedger:
                 )
                 if run_id is not None:
                     return RunInfo(run_id, field, name, False, None, None)
-                row = self._x(
-                    "SELECT run_id, finished FROM runs WHERE field = ? AND name = ?", (field, name)
-                ).fetchone()
+                row = self._x(sql, (field, name)).fetchone()
             run_id, finished = int(row[0]), int(row[1])
-            last, checkpoint = self._last_and_checkpoint(run_id)
+            last = self._last(run_id)
             if not resume:
                 raise InputError(
                     self._source, f"a new run name in field {field!r} (resume=False)",
                     f"existing run {name!r} (id {run_id}, last frame {last})",
                 )
+            self._same_run(name, field, row[2], meta or {})
+            checkpoint = self._checkpoint_of(run_id, last, name)
             if finished:
                 self._x("UPDATE runs SET finished = 0 WHERE run_id = ?", (run_id,))
             return RunInfo(run_id, field, name, True, last, checkpoint)
 
-        return self._run_write(body)
+        info = self._run_write(body)
+        self._current[field] = info.run_id
+        return info
+
+    def _same_run(self, name: str, field: str, stored_json: Any, given: dict[str, Any]) -> None:
+        """Refuse to resume run *name* for another source (or tracker) than it was recorded from."""
+        keys = [k for k in RUN_IDENTITY_KEYS if k in given]
+        if not keys:
+            return
+        try:
+            stored = json.loads(stored_json)
+        except (TypeError, ValueError):
+            stored = None
+        if not isinstance(stored, dict):
+            raise InputError(
+                self._source, f"run {name!r} (field {field!r}) with readable meta to compare its {keys[0]} with",
+                "damaged run meta; start a new run with another name (--run NAME)",
+            )
+        for key in keys:
+            if key in stored and stored[key] != given[key]:
+                raise InputError(
+                    self._source,
+                    f"{key} {stored[key]!r} to resume run {name!r} (field {field!r}), which was recorded from it",
+                    f"{key} {given[key]!r}; to start a new run over it, pass another run name (--run NAME)",
+                )
+
+    def _last(self, run_id: int) -> int | None:
+        last = self._x("SELECT MAX(frame) FROM frames WHERE run_id = ?", (run_id,)).fetchone()[0]
+        return None if last is None else int(last)
+
+    def _checkpoint_of(self, run_id: int, last: int | None, name: str) -> dict[str, Any] | None:
+        """The checkpoint stored with frame *last*; InputError when it is damaged (a resume needs it)."""
+        row = self._x("SELECT frame, state_json FROM checkpoints WHERE run_id = ?", (run_id,)).fetchone()
+        if row is None or last is None or row[0] != last:
+            return None
+        checkpoint = parse_checkpoint(row[1])
+        if checkpoint is None:
+            raise InputError(
+                self._source, f"a readable checkpoint to resume run {name!r} (id {run_id}) after frame {last}",
+                "a damaged checkpoint (not a JSON object); start a new run with another name (--run NAME)",
+            )
+        return checkpoint
 
     def _last_and_checkpoint(self, run_id: int) -> tuple[int | None, dict[str, Any] | None]:
-        last = self._x("SELECT MAX(frame) FROM frames WHERE run_id = ?", (run_id,)).fetchone()[0]
+        """The run's last frame and its checkpoint (None when there is none or it is damaged)."""
+        last = self._last(run_id)
         row = self._x("SELECT frame, state_json FROM checkpoints WHERE run_id = ?", (run_id,)).fetchone()
-        checkpoint = json.loads(row[1]) if row is not None and last is not None and row[0] == last else None
-        return (None if last is None else int(last)), checkpoint
+        checkpoint = parse_checkpoint(row[1]) if row is not None and last is not None and row[0] == last else None
+        return last, checkpoint
 
     def finish_run(self, run_id: int) -> None:
         """See :meth:`rowsight.act.ledger.base.Ledger.finish_run`."""
+        self._writable()
 
         def body() -> None:
             cur = self._x("UPDATE runs SET finished = 1 WHERE run_id = ?", (int(run_id),))
@@ -176,6 +300,7 @@ class SqlLedger:
         """See :meth:`rowsight.act.ledger.base.Ledger.commit`."""
         if not isinstance(c, FrameCommit):
             raise InputError(self._source, "a FrameCommit", type(c).__name__)
+        self._writable()
         state_json = None if c.checkpoint is None else dumps(c.checkpoint, "FrameCommit.checkpoint")
         return self._run_write(lambda: self._commit_body(c, state_json))
 
@@ -200,29 +325,35 @@ class SqlLedger:
         # Upserts and claims go in (plant_id, kind) order, so concurrent writers lock rows in one order.
         for p in sorted(c.plants, key=lambda p: p.plant_id):
             self._x(
-                f"INSERT INTO plants (field, {_PLANT_COLS}, run_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
-                "ON CONFLICT (field, plant_id) DO UPDATE SET x_field_m = excluded.x_field_m, "
+                f"INSERT INTO plants (field, run_id, {_PLANT_COLS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+                "ON CONFLICT (field, run_id, plant_id) DO UPDATE SET x_field_m = excluded.x_field_m, "
                 "y_field_m = excluded.y_field_m, radius_m = excluded.radius_m, class_id = excluded.class_id, "
-                "last_frame = excluded.last_frame, last_t_s = excluded.last_t_s, run_id = excluded.run_id",
-                (field, p.plant_id, p.x_field_m, p.y_field_m, p.radius_m, p.class_id, p.first_frame,
-                 p.last_frame, p.first_t_s, p.last_t_s, c.run_id),
+                "last_frame = excluded.last_frame, last_t_s = excluded.last_t_s",
+                (field, c.run_id, p.plant_id, p.x_field_m, p.y_field_m, p.radius_m, p.class_id, p.first_frame,
+                 p.last_frame, p.first_t_s, p.last_t_s),
             )
-        upserted = {p.plant_id for p in c.plants}
         ok = [False] * len(c.claims)
+        if c.claims:
+            self._claim_lock(field, sorted({t.kind for t in c.claims}))
         for i in sorted(range(len(c.claims)), key=lambda i: (c.claims[i].plant_id, c.claims[i].kind)):
             t = c.claims[i]
-            if t.plant_id not in upserted and self._x(
-                "SELECT 1 FROM plants WHERE field = ? AND plant_id = ?", (field, t.plant_id)
-            ).fetchone() is None:
+            where = self._x(
+                "SELECT x_field_m, y_field_m, radius_m FROM plants WHERE field = ? AND run_id = ? AND plant_id = ?",
+                (field, c.run_id, t.plant_id),
+            ).fetchone()
+            if where is None:
                 raise InputError(
-                    self._source, "claims for plants in the ledger or in the same commit",
-                    f"plant {t.plant_id} unknown in field {field!r}",
+                    self._source, "claims for plants this run recorded (earlier, or in the same commit)",
+                    f"plant {t.plant_id} unknown in field {field!r} for run {c.run_id}",
                 )
+            if self._near_treated(field, t.kind, float(where[0]), float(where[1]), float(where[2]),
+                                  c.run_id) is not None:
+                continue  # another run treated the plant at this position
             new_id = self._insert(
                 "INSERT INTO treatments (field, plant_id, kind, run_id, frame, t_s, dose_ml, nozzle, "
                 "x_robot_field_m, y_robot_field_m, yaw_robot_rad, status, status_frame) "
                 "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'planned', ?) "
-                "ON CONFLICT (field, plant_id, kind) DO NOTHING",
+                "ON CONFLICT (field, run_id, plant_id, kind) DO NOTHING",
                 (field, t.plant_id, t.kind, c.run_id, c.frame, t.t_s, t.dose_ml, t.nozzle,
                  t.x_robot_field_m, t.y_robot_field_m, t.yaw_robot_rad, c.frame),
                 "treatment_id",
@@ -249,13 +380,13 @@ class SqlLedger:
             if pid in refused and kind == next((t.kind for t in c.claims if t.plant_id == pid), kind):
                 continue
             row = self._x(
-                "SELECT treatment_id, run_id, status FROM treatments WHERE field = ? AND plant_id = ? AND kind = ?",
-                (field, pid, kind),
+                "SELECT treatment_id, run_id, status FROM treatments "
+                "WHERE field = ? AND run_id = ? AND plant_id = ? AND kind = ?",
+                (field, c.run_id, pid, kind),
             ).fetchone()
-            if row is None or int(row[1]) != c.run_id:
-                got = f"no {kind!r} treatment of plant {pid}" if row is None else (
-                    f"plant {pid}'s {kind!r} treatment belongs to run {row[1]}")
-                raise InputError(self._source, f"status updates for treatments of run {c.run_id}", got)
+            if row is None:
+                raise InputError(self._source, f"status updates for treatments of run {c.run_id}",
+                                 f"no {kind!r} treatment of plant {pid} in run {c.run_id}")
             if row[2] == status:
                 continue
             if status == "released":
@@ -299,18 +430,70 @@ class SqlLedger:
         last = self._x("SELECT MAX(frame) FROM frames WHERE run_id = ?", (int(run_id),)).fetchone()[0]
         return None if last is None else int(last)
 
-    def is_treated(self, field: str, plant_id: int, kind: str) -> bool:
-        """See :meth:`rowsight.act.ledger.base.Ledger.is_treated`."""
-        row = self._x(
-            "SELECT 1 FROM treatments WHERE field = ? AND plant_id = ? AND kind = ? LIMIT 1",
-            (field, int(plant_id), kind),
-        ).fetchone()
-        return row is not None
+    def _near_treated(
+        self, field: str, kind: str, x: float, y: float, radius_m: float, exclude_run_id: int | None
+    ) -> tuple[int, int] | None:
+        """(run_id, plant_id) of a treatment of *kind* by another run at this position, else None."""
+        d = max(float(radius_m), 0.0) + self.same_plant_tolerance_m
+        row = self._x(_NEAR_TREATED, (field, kind, -1 if exclude_run_id is None else int(exclude_run_id),
+                                      x - d, x + d, y - d, y + d, x, x, y, y, d * d)).fetchone()
+        return None if row is None else (int(row[0]), int(row[1]))
 
-    def treated_ids(self, field: str, kind: str) -> set[int]:
+    def _run_for(self, field: str, run_id: int | None) -> int | None:
+        """*run_id*, else the field's current run (last opened by this object), else None (any run)."""
+        if run_id is not None:
+            return int(run_id)
+        return self._current.get(field) if hasattr(self, "_current") else None
+
+    def is_treated(self, field: str, plant_id: int, kind: str, run_id: int | None = None) -> bool:
+        """See :meth:`rowsight.act.ledger.base.Ledger.is_treated`."""
+        rid = self._run_for(field, run_id)
+        if rid is None:  # no run: the id of any run (ids of two runs may name different plants)
+            return self._x("SELECT 1 FROM treatments WHERE field = ? AND plant_id = ? AND kind = ? LIMIT 1",
+                           (field, int(plant_id), kind)).fetchone() is not None
+        if self._x(
+            "SELECT 1 FROM treatments WHERE field = ? AND run_id = ? AND plant_id = ? AND kind = ? LIMIT 1",
+            (field, rid, int(plant_id), kind),
+        ).fetchone() is not None:
+            return True
+        where = self._x(
+            "SELECT x_field_m, y_field_m, radius_m FROM plants WHERE field = ? AND run_id = ? AND plant_id = ?",
+            (field, rid, int(plant_id)),
+        ).fetchone()
+        if where is None:
+            return False
+        return self._near_treated(field, kind, float(where[0]), float(where[1]), float(where[2]), rid) is not None
+
+    def treated_ids(self, field: str, kind: str, run_id: int | None = None) -> set[int]:
         """See :meth:`rowsight.act.ledger.base.Ledger.treated_ids`."""
-        rows = self._x("SELECT plant_id FROM treatments WHERE field = ? AND kind = ?", (field, kind)).fetchall()
-        return {int(r[0]) for r in rows}
+        rid = self._run_for(field, run_id)
+        if rid is None:  # no run: the ids of every run's treatments (ids of two runs may name different plants)
+            rows = self._x("SELECT plant_id FROM treatments WHERE field = ? AND kind = ?", (field, kind)).fetchall()
+            return {int(r[0]) for r in rows}
+        own = self._x("SELECT plant_id FROM treatments WHERE field = ? AND run_id = ? AND kind = ?",
+                      (field, rid, kind)).fetchall()
+        tol = self.same_plant_tolerance_m
+        others = self._x(
+            "SELECT q.plant_id FROM plants q WHERE q.field = ? AND q.run_id = ? AND EXISTS ("
+            "SELECT 1 FROM treatments t JOIN plants p "
+            "ON p.field = t.field AND p.run_id = t.run_id AND p.plant_id = t.plant_id "
+            "WHERE t.field = q.field AND t.kind = ? AND t.run_id <> q.run_id "
+            "AND p.x_field_m BETWEEN q.x_field_m - q.radius_m - ? AND q.x_field_m + q.radius_m + ? "
+            "AND p.y_field_m BETWEEN q.y_field_m - q.radius_m - ? AND q.y_field_m + q.radius_m + ? "
+            "AND (p.x_field_m - q.x_field_m) * (p.x_field_m - q.x_field_m) "
+            "+ (p.y_field_m - q.y_field_m) * (p.y_field_m - q.y_field_m) "
+            "<= (q.radius_m + ?) * (q.radius_m + ?))",
+            (field, rid, kind, tol, tol, tol, tol, tol, tol),
+        ).fetchall()
+        return {int(r[0]) for r in own} | {int(r[0]) for r in others}
+
+    def treated_at(
+        self, field: str, kind: str, x_field_m: float, y_field_m: float, radius_m: float,
+        exclude_run_id: int | None = None,
+    ) -> bool:
+        """See :meth:`rowsight.act.ledger.base.Ledger.treated_at`."""
+        return self._near_treated(field, kind, float(x_field_m), float(y_field_m), float(radius_m),
+                                  exclude_run_id) is not None
 
     def treatments(self, field: str | None = None, run_id: int | None = None) -> list[Treatment]:
         """See :meth:`rowsight.act.ledger.base.Ledger.treatments`."""
@@ -330,9 +513,13 @@ class SqlLedger:
         rows = self._x(f"SELECT {_EVENT_COLS} FROM valve_events WHERE run_id = ? ORDER BY event_id", (int(run_id),))
         return [ValveEvent(*r) for r in rows.fetchall()]
 
-    def plants(self, field: str) -> list[PlantRecord]:
+    def plants(self, field: str, run_id: int | None = None) -> list[PlantRecord]:
         """See :meth:`rowsight.act.ledger.base.Ledger.plants`."""
-        rows = self._x(f"SELECT {_PLANT_COLS} FROM plants WHERE field = ? ORDER BY plant_id", (field,))
+        if run_id is None:
+            rows = self._x(f"SELECT {_PLANT_COLS} FROM plants WHERE field = ? ORDER BY run_id, plant_id", (field,))
+        else:
+            rows = self._x(f"SELECT {_PLANT_COLS} FROM plants WHERE field = ? AND run_id = ? ORDER BY plant_id",
+                           (field, int(run_id)))
         return [PlantRecord(*r) for r in rows.fetchall()]
 
     def runs(self, field: str | None = None) -> list[RunInfo]:

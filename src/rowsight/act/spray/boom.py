@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from rowsight.core.config import from_mapping, load_yaml, to_mapping
 from rowsight.core.errors import ConfigError, InputError
@@ -40,11 +40,30 @@ from rowsight.core.errors import ConfigError, InputError
 DEFAULT_BOOM_FILE = "nozzles.yaml"
 
 
-def _finite(name: str, value: float, *, positive: bool = False, nonneg: bool = False) -> float:
-    v = float(value)
+#: Largest valve latency, seconds (a larger one is milliseconds written as seconds).
+MAX_LATENCY_S = 2.0
+#: Largest minimum pulse or gap, seconds.
+MAX_PULSE_S = 5.0
+#: Largest nozzle footprint side, metres.
+MAX_FOOTPRINT_M = 10.0
+#: Farthest nozzle from the robot origin along either axis, metres.
+MAX_NOZZLE_OFFSET_M = 20.0
+#: Largest flow of one nozzle, millilitres per second.
+MAX_FLOW_ML_PER_S = 10_000.0
+
+
+def _finite(name: str, value: float, *, positive: bool = False, nonneg: bool = False,
+            limit: float | None = None, unit: str = "") -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
     if not math.isfinite(v) or (positive and v <= 0) or (nonneg and v < 0):
         what = "a number > 0" if positive else "a number >= 0" if nonneg else "a finite number"
         raise InputError(None, f"{name}: {what}", repr(value))
+    if limit is not None and abs(v) > limit:
+        what = f"a number up to {limit:g}" if positive or nonneg else f"a number within ±{limit:g}"
+        raise InputError(None, f"{name}: {what}{' ' + unit if unit else ''}", repr(value))
     return v
 
 
@@ -71,10 +90,11 @@ class Nozzle:
         if isinstance(self.index, bool) or int(self.index) != self.index or self.index < 0:
             raise InputError(None, "index: a non-negative integer", repr(self.index))
         object.__setattr__(self, "index", int(self.index))
-        object.__setattr__(self, "x_robot_m", _finite("x_robot_m", self.x_robot_m))
-        object.__setattr__(self, "y_robot_m", _finite("y_robot_m", self.y_robot_m))
+        for name in ("x_robot_m", "y_robot_m"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name), limit=MAX_NOZZLE_OFFSET_M, unit="m"))
         for name in ("footprint_length_m", "footprint_width_m"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name), positive=True))
+            object.__setattr__(self, name, _finite(name, getattr(self, name), positive=True,
+                                                   limit=MAX_FOOTPRINT_M, unit="m"))
 
     def footprint_corners_robot_m(self) -> NDArray[np.float64]:
         """The footprint's corners ``(4, 2)`` in the robot frame (metres), counter-clockwise."""
@@ -117,9 +137,11 @@ class Boom:
             dup = sorted({i for i in idx if idx.count(i) > 1})
             raise InputError(None, "nozzles: unique nozzle indices", f"index {dup[0]} twice")
         object.__setattr__(self, "nozzles", tuple(sorted(nozzles, key=lambda n: n.index)))
-        for name in ("valve_open_latency_s", "valve_close_latency_s", "min_pulse_s", "min_gap_s",
-                     "flow_ml_per_s"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name), nonneg=True))
+        limits = {"valve_open_latency_s": (MAX_LATENCY_S, "s"), "valve_close_latency_s": (MAX_LATENCY_S, "s"),
+                  "min_pulse_s": (MAX_PULSE_S, "s"), "min_gap_s": (MAX_PULSE_S, "s"),
+                  "flow_ml_per_s": (MAX_FLOW_ML_PER_S, "ml/s")}
+        for name, (limit, unit) in limits.items():
+            object.__setattr__(self, name, _finite(name, getattr(self, name), nonneg=True, limit=limit, unit=unit))
 
     def __len__(self) -> int:
         return len(self.nozzles)
@@ -150,6 +172,59 @@ class Boom:
     def latency_s(self, open_: bool) -> float:
         """Valve latency of an open (``True``) or close (``False``) command, seconds."""
         return self.valve_open_latency_s if open_ else self.valve_close_latency_s
+
+    def check_camera_footprint(
+        self,
+        footprint_robot_m: ArrayLike,
+        *,
+        reaction_distance_m: float = 0.0,
+        source: str | Path | None = None,
+    ) -> None:
+        """Refuse a boom whose nozzles a plant reaches before the camera has seen it (or never passes).
+
+        The robot drives forward (+x): a plant enters the camera footprint at its front edge and moves
+        backwards through the robot frame. A nozzle can spray it only if the nozzle's footprint starts at
+        least *reaction_distance_m* behind the camera footprint's front edge (time to detect, confirm and
+        open the valve at the robot's speed), and only if it overlaps the camera footprint across the rows
+        (a plant outside the camera's width is never seen). A boom that fails either sprays nothing there,
+        silently; this check makes it one line instead.
+
+        Args:
+            footprint_robot_m: The camera footprint on the ground, ``(N, 2)`` robot-frame metres (e.g.
+                ``camera.footprint_robot_m()``; NaN vertices, rays above the horizon, are ignored).
+            reaction_distance_m: Ground distance a plant travels between entering the image and the
+                valve's spray reaching the ground, metres (>= 0): e.g. ``max_speed_mps × (frames to
+                confirm / frame rate + valve_open_latency_s)``.
+            source: The boom file, named in messages.
+
+        Raises:
+            InputError: A nozzle ahead of the camera footprint's front edge (less *reaction_distance_m*),
+                or beside it, e.g. ``boom.yaml: expected nozzle 0 behind the camera's view (its footprint's
+                front edge at most 0.635 m ahead of the robot origin), got 1.2 m``.
+        """
+        fp = np.asarray(footprint_robot_m, dtype=np.float64).reshape(-1, 2)
+        fp = fp[np.isfinite(fp).all(axis=1)]
+        if len(fp) < 3:
+            raise InputError(source, "a camera footprint on the ground (at least 3 finite vertices)",
+                             f"{len(fp)} vertices")
+        reaction = _finite("reaction_distance_m", reaction_distance_m, nonneg=True)
+        front = float(fp[:, 0].max()) - reaction
+        y_lo, y_hi = float(fp[:, 1].min()), float(fp[:, 1].max())
+        for n in self.nozzles:
+            lead = n.x_robot_m + 0.5 * n.footprint_length_m
+            if lead > front:
+                how = f" less the reaction distance {reaction:g} m" if reaction else ""
+                raise InputError(
+                    source, f"nozzle {n.index} behind the camera's view (its footprint's front edge at most "
+                    f"{front:.3g} m ahead of the robot origin: the camera footprint's front edge{how}; a plant "
+                    "reaches a nozzle ahead of that before it is seen)", f"{lead:.3g} m",
+                )
+            a, b = n.y_robot_m - 0.5 * n.footprint_width_m, n.y_robot_m + 0.5 * n.footprint_width_m
+            if b <= y_lo or a >= y_hi:
+                raise InputError(
+                    source, f"nozzle {n.index} across the camera's view (y from {y_lo:.3g} to {y_hi:.3g} m): "
+                    "plants beside the view are never seen", f"its footprint at y {a:.3g} to {b:.3g} m",
+                )
 
 
 def _split_config_error(message: str) -> tuple[str, str | None]:

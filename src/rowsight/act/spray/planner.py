@@ -58,22 +58,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rowsight.act.registry import PLANNERS
 from rowsight.act.spray.boom import Boom
 from rowsight.act.spray.motion import MotionEstimate, PoseSample, PredictedPoses, disc_hits, fit_motion, predict
 from rowsight.act.spray.pulses import pulse_plant, pulses
 from rowsight.core.errors import InputError
+from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
 from rowsight.core.tracks import Tracks
 from rowsight.core.transforms import Pose2D
 
 Mask = NDArray[np.bool_]
 _STATE_VERSION = 1
-_DEFAULT_FRAME_DT_S = 1.0 / 30.0
+_DEFAULT_FRAME_DT_S = 1.0 / DEFAULT_FRAME_RATE_HZ
 
 
 @dataclass(frozen=True)
@@ -249,11 +251,6 @@ class SprayPlanner:
         self._reach_m = math.hypot(max(abs(ext[0]), abs(ext[1])), max(abs(ext[2]), abs(ext[3])))
         self._boom_x_m = (ext[0], ext[1])  # the footprints' rear and front edges along robot x
         self._reset()
-
-    @classmethod
-    def from_config(cls, boom: Boom, config: SprayPlannerConfig) -> SprayPlanner:
-        """Build from a :class:`SprayPlannerConfig`."""
-        return cls(boom, **{f.name: getattr(config, f.name) for f in fields(config)})
 
     def _reset(self) -> None:
         self._hist: list[PoseSample] = []
@@ -625,3 +622,6 @@ class SprayPlanner:
                         for pid, x, y, r, st, tf in state["plants"]}
         self._valves = [_Valve(bool(o), num(a), num(c)) for o, a, c in state["valves"]]
         self._zones = [_Zone(int(n), float(t), float(x), float(y), bool(f)) for n, t, x, y, f in state["zones"]]
+
+
+PLANNERS.register("spray", config=SprayPlannerConfig)(SprayPlanner)

@@ -7,10 +7,23 @@ from dataclasses import dataclass
 from typing import Literal
 
 from rowsight.core.camera import Camera
+from rowsight.core.config import bounded, check_fields, short_repr
 from rowsight.core.errors import ConfigError
 from rowsight.sim.topdown.effects import EffectParams
 from rowsight.sim.topdown.field import RowLayout
 from rowsight.sim.topdown.plants import CROP_SPECIES, LeafStyle
+
+#: Largest image side (px) and image size (px) the simulator renders.
+MAX_IMAGE_SIDE_PX = 8192
+MAX_IMAGE_PIXELS = 40_000_000
+#: Ground sampling distance range (m/px): finer makes huge sprites, coarser makes plants sub-pixel.
+MIN_GSD_M, MAX_GSD_M = 1e-4, 0.05
+#: Largest camera footprint side on the ground, metres.
+MAX_FOOTPRINT_M = 20.0
+#: Smallest in-row plant spacing, metres (closer plants are one canopy, and the field holds millions).
+MIN_PLANT_SPACING_M = 0.02
+#: Longest motion blur the renderer draws, pixels.
+MAX_MOTION_BLUR_PX = 150.0
 
 
 @dataclass(frozen=True)
@@ -85,33 +98,33 @@ class TopDownSimConfig:
         odometry_yaw_noise_rad_per_sqrt_m: Heading random walk, radians per √metre travelled.
     """
 
-    width_px: int = 810
-    height_px: int = 1080
-    camera_height_m: float = 1.5
-    fx_px: float = 1280.0
-    camera_forward_offset_m: float = 0.0
-    frame_rate_hz: float = 30.0
-    speed_range_mps: tuple[float, float] = (0.35, 0.45)
-    lateral_drift_m: float = 0.02
-    heading_wobble_rad: float = 0.008
+    width_px: int = bounded(810, ge=16, le=MAX_IMAGE_SIDE_PX, unit="px")
+    height_px: int = bounded(1080, ge=16, le=MAX_IMAGE_SIDE_PX, unit="px")
+    camera_height_m: float = bounded(1.5, gt=0.0, le=20.0, unit="m")
+    fx_px: float = bounded(1280.0, gt=0.0, le=1e5, unit="px")
+    camera_forward_offset_m: float = bounded(0.0, ge=-10.0, le=10.0, unit="m")
+    frame_rate_hz: float = bounded(30.0, ge=0.5, le=240.0, unit="Hz")
+    speed_range_mps: tuple[float, float] = bounded((0.35, 0.45), ge=0.05, le=5.0, unit="m/s")
+    lateral_drift_m: float = bounded(0.02, ge=0.0, le=1.0, unit="m")
+    heading_wobble_rad: float = bounded(0.008, ge=0.0, le=0.5, unit="rad")
     crop: Literal["lettuce", "cabbage", "oakleaf", "endive", "spinach"] = "lettuce"
     growth_stage: float = 3.0
-    growth_variation: float = 0.4
-    plant_size_scale: float = 1.0
-    leaf_count_scale: float = 1.0
-    leaf_width_scale: float = 1.0
+    growth_variation: float = bounded(0.4, ge=0.0, le=3.0)
+    plant_size_scale: float = bounded(1.0, gt=0.0, le=5.0)
+    leaf_count_scale: float = bounded(1.0, gt=0.0, le=5.0)
+    leaf_width_scale: float = bounded(1.0, gt=0.0, le=5.0)
     leaf_hue_shift_deg: float = 0.0
-    leaf_saturation_scale: float = 1.0
-    leaf_value_scale: float = 1.0
-    rows_per_bed: int = 2
-    beds: int = 1
-    row_spacing_m: float = 0.30
-    bed_spacing_m: float = 1.5
-    plant_spacing_m: tuple[float, float] = (0.30, 0.35)
-    position_jitter_m: float = 0.015
+    leaf_saturation_scale: float = bounded(1.0, gt=0.0, le=5.0)
+    leaf_value_scale: float = bounded(1.0, gt=0.0, le=5.0)
+    rows_per_bed: int = bounded(2, ge=1, le=20)
+    beds: int = bounded(1, ge=1, le=20)
+    row_spacing_m: float = bounded(0.30, ge=0.05, le=5.0, unit="m")
+    bed_spacing_m: float = bounded(1.5, ge=0.05, le=20.0, unit="m")
+    plant_spacing_m: tuple[float, float] = bounded((0.30, 0.35), ge=MIN_PLANT_SPACING_M, le=10.0, unit="m")
+    position_jitter_m: float = bounded(0.015, ge=0.0, le=1.0, unit="m")
     missing_rate: float = 0.05
-    weed_density_per_m2: float = 5.0
-    residue_density_per_m2: float = 0.0
+    weed_density_per_m2: float = bounded(5.0, ge=0.0, le=1000.0, unit="per m²")
+    residue_density_per_m2: float = bounded(0.0, ge=0.0, le=5000.0, unit="per m²")
     soil_dry_bgr: tuple[float, float, float] | None = None
     soil_moist_bgr: tuple[float, float, float] | None = None
     soil_moisture: float | None = None
@@ -119,28 +132,30 @@ class TopDownSimConfig:
     soil_clod_relief: float | None = None
     soil_grain: float | None = None
     stone_density_per_m2: float | None = None
-    stone_size_scale: float = 1.0
+    stone_size_scale: float = bounded(1.0, gt=0.0, le=10.0)
     soil_ridges: float = 0.0
     sun_azimuth_rad: float | None = None
-    illumination_variation: float = 0.12
+    illumination_variation: float = bounded(0.12, ge=0.0, le=2.0)
     shadow_strength: float = 0.45
     robot_shadow: bool = True
     cloud_shadows: float = 0.2
-    overexposure: float = 0.5
+    overexposure: float = bounded(0.5, ge=0.0, le=10.0)
     overexposure_fraction: float = 0.08
-    vignetting: float = 0.15
-    exposure_time_s: float = 0.005
-    noise_sigma: float = 2.0
+    vignetting: float = bounded(0.15, ge=0.0, le=1.0)
+    exposure_time_s: float = bounded(0.005, ge=0.0, le=0.1, unit="s")
+    noise_sigma: float = bounded(2.0, ge=0.0, le=100.0)
     plant_shadow_strength: float = 0.35
-    white_balance_spread: float = 0.025
-    odometry_scale_error: float = 0.01
-    odometry_distance_noise: float = 0.02
-    odometry_yaw_noise_rad_per_sqrt_m: float = 0.005
+    white_balance_spread: float = bounded(0.025, ge=0.0, le=1.0)
+    odometry_scale_error: float = bounded(0.01, ge=0.0, le=1.0)
+    odometry_distance_noise: float = bounded(0.02, ge=0.0, le=1.0)
+    odometry_yaw_noise_rad_per_sqrt_m: float = bounded(0.005, ge=0.0, le=1.0, unit="rad/√m")
 
     def __post_init__(self) -> None:
         def need(ok: bool, what: str, got: object) -> None:
             if not ok:
-                raise ConfigError(f"TopDownSimConfig: expected {what}, got {got!r}")
+                raise ConfigError(f"TopDownSimConfig: expected {what}, got {short_repr(got)}")
+
+        check_fields(self)  # the declared bounds: finite, and sizes and counts that cannot hang a run
 
         for name in ("width_px", "height_px", "rows_per_bed", "beds"):
             need(
@@ -222,6 +237,18 @@ class TopDownSimConfig:
         need(0 < lo <= hi, "speed_range_mps (min, max) with 0 < min <= max", self.speed_range_mps)
         lo, hi = self.plant_spacing_m
         need(0 < lo <= hi, "plant_spacing_m (min, max) with 0 < min <= max", self.plant_spacing_m)
+        need(self.width_px * self.height_px <= MAX_IMAGE_PIXELS,
+             f"width_px × height_px at most {MAX_IMAGE_PIXELS} px", f"{self.width_px} × {self.height_px}")
+        gsd = self.camera_height_m / self.fx_px
+        need(MIN_GSD_M <= gsd <= MAX_GSD_M,
+             f"a ground sampling distance camera_height_m / fx_px in [{MIN_GSD_M:g}, {MAX_GSD_M:g}] m/px",
+             f"{gsd:.3g} m/px")
+        side = max(self.width_px, self.height_px) * gsd
+        need(side <= MAX_FOOTPRINT_M, f"a camera footprint of at most {MAX_FOOTPRINT_M:g} m "
+             "(width_px, height_px × camera_height_m / fx_px)", f"{side:.3g} m")
+        blur = self.speed_range_mps[1] * self.exposure_time_s / gsd
+        need(blur <= MAX_MOTION_BLUR_PX, f"motion blur (speed × exposure_time_s / ground sampling distance) of "
+             f"at most {MAX_MOTION_BLUR_PX:g} px", f"{blur:.3g} px")
 
     @property
     def layout(self) -> RowLayout:

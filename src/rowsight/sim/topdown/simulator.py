@@ -18,6 +18,7 @@ from typing import Literal
 import numpy as np
 
 from rowsight.core.errors import InputError
+from rowsight.sim.registry import SIMULATORS
 from rowsight.sim.topdown.config import TopDownSimConfig
 from rowsight.sim.topdown.effects import Photometric
 from rowsight.sim.topdown.field import crop_size_m, make_field
@@ -25,6 +26,9 @@ from rowsight.sim.topdown.mosaic import FieldMosaic
 from rowsight.sim.topdown.motion import SCENARIOS, Scenario, ScenarioContext, drive, wheel_odometry
 from rowsight.sim.topdown.run import FrameTruth, SimFrame, SimRun
 from rowsight.sim.topdown.texture import SoilStyle
+
+#: Most frames one run may have (about 9 hours at 30 Hz).
+MAX_FRAMES = 1_000_000
 
 __all__ = ["FrameTruth", "SimFrame", "SimRun", "TopDownSimConfig", "TopDownSimulator"]
 
@@ -98,11 +102,6 @@ class TopDownSimulator:
         self.config = TopDownSimConfig(**args)
         self.camera = self.config.camera()
 
-    @classmethod
-    def from_config(cls, config: TopDownSimConfig) -> TopDownSimulator:
-        """Build from a config (e.g. ``from_mapping(TopDownSimConfig, yaml_section)``)."""
-        return cls(**{f.name: getattr(config, f.name) for f in dataclasses.fields(config)})
-
     def run(self, scenario: str | Scenario = "straight", seed: int = 0, frames: int | None = None) -> SimRun:
         """Plan a run: motion, field and effects (frames are rendered when asked for).
 
@@ -120,12 +119,13 @@ class TopDownSimulator:
 
         Raises:
             UnknownNameError: An unknown scenario name (the message lists the known ones).
-            InputError: A negative seed or a frame count under 1.
+            InputError: A negative seed, or a frame count under 1 or over :data:`MAX_FRAMES`.
         """
         if isinstance(seed, bool) or int(seed) != seed or seed < 0:
             raise InputError("seed", "a non-negative integer", repr(seed))
-        if frames is not None and (isinstance(frames, bool) or int(frames) != frames or frames < 1):
-            raise InputError("frames", "a positive integer or None", repr(frames))
+        if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int | float)
+                                   or not 1 <= frames <= MAX_FRAMES or int(frames) != frames):
+            raise InputError("frames", f"a positive integer up to {MAX_FRAMES} or None", repr(frames))
         if isinstance(scenario, str):
             name, plan_maker = scenario, SCENARIOS.create(scenario)
         else:
@@ -204,3 +204,6 @@ class TopDownSimulator:
             mosaic=mosaic,
             photometric=photometric,
         )
+
+
+SIMULATORS.register("topdown", config=TopDownSimConfig)(TopDownSimulator)

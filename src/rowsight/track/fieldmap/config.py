@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from rowsight.core.errors import ConfigError
+from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
 
 
 def _check(obj: object, rules: dict[str, tuple[float, float, bool, bool]]) -> None:
@@ -50,7 +51,7 @@ class MotionConfig:
     """
 
     use_images: bool = True
-    frame_rate_hz: float = 30.0
+    frame_rate_hz: float = DEFAULT_FRAME_RATE_HZ
     vo_weight: float = 0.7
     max_speed_mps: float = 3.0
     max_accel_mps2: float = 3.0

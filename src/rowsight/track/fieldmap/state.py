@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.camera import Camera
 from rowsight.core.frame import Odometry
+from rowsight.core.rig import RIG_PLANT_SIZE_PX
 from rowsight.core.transforms import Pose2D
 from rowsight.track.egomotion import ImageEgoMotion
 from rowsight.track.fieldmap.config import FieldMapTrackerConfig
@@ -26,7 +27,7 @@ from rowsight.track.fieldmap.plant_map import PlantMap
 #: Pose uncertainty (m) after a fit to ≥ 3 plants, to 1–2 plants, and after a translation search.
 SIGMA_FIT3, SIGMA_FIT1, SIGMA_SEARCH = 0.005, 0.02, 0.01
 #: Plant box size (px) assumed before any plant has been measured.
-DEFAULT_SIZE_PX = 100.0
+DEFAULT_SIZE_PX = RIG_PLANT_SIZE_PX
 #: Map housekeeping (dead candidates, stale offsets, plant spacing) runs every this many frames.
 HOUSEKEEPING_EVERY = 16
 #: A plant predicted at least this much inside the image counts as in view (for misses and fill-ins).

@@ -34,6 +34,7 @@ from rowsight.core.camera import Camera
 from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
 from rowsight.core.frame import Odometry
+from rowsight.core.rig import RIG_CAMERA_HEIGHT_M, RIG_FOCAL_PX, RIG_IMAGE_HEIGHT_PX, RIG_IMAGE_WIDTH_PX
 from rowsight.core.tracks import Tracks
 from rowsight.core.transforms import Pose2D
 from rowsight.track.base import TRACKERS
@@ -101,7 +102,8 @@ class FieldMapTracker(AssociationSteps, LifecycleSteps):
 
     def _camera_for(self, width: int, height: int) -> Camera:
         if self.camera is None:
-            self.camera = Camera.nadir(height_m=1.5, width_px=width, height_px=height, fx_px=1280.0)
+            self.camera = Camera.nadir(height_m=RIG_CAMERA_HEIGHT_M, width_px=width, height_px=height,
+                                       fx_px=RIG_FOCAL_PX)
             log.info("fieldmap: no camera given; assuming a downward camera at 1.5 m, fx 1280 px")
         return self.camera
 
@@ -112,7 +114,7 @@ class FieldMapTracker(AssociationSteps, LifecycleSteps):
         elif self.camera is not None:
             W, H = self.camera.intrinsics.size
         else:
-            W, H = 810, 1080
+            W, H = RIG_IMAGE_WIDTH_PX, RIG_IMAGE_HEIGHT_PX
         cam = self._camera_for(W, H)
         rate = self.config.motion.frame_rate_hz
         t = float(t_s) if t_s is not None else (self.frame - 1) / rate
