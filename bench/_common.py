@@ -20,10 +20,6 @@ def emit(text: str, markdown: Path | None = None, json_path: Path | None = None,
 
 def parse_sets(items: list[str]) -> dict[str, object]:
     """``KEY=VALUE`` command-line overrides (values parsed as YAML: numbers, lists, null, …)."""
-    import yaml
+    from rowsight.core.config import parse_key_values
 
-    out: dict[str, object] = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        out[key] = yaml.safe_load(value)
-    return out
+    return parse_key_values(items, "--set")

@@ -126,21 +126,11 @@ def driver_options(driver: str, items: list[str] | tuple[str, ...] = (), port: s
         ConfigError: An item without ``=``, an unknown key, a bad value, or a port for a driver without one.
         UnknownNameError: An unknown driver.
     """
-    import yaml
-
     from rowsight.act.drivers import DRIVERS
-    from rowsight.core.config import from_mapping
+    from rowsight.core.config import from_mapping, parse_key_values
 
     cfg_cls = DRIVERS.config_class(driver)
-    mapping: dict[str, Any] = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"--driver-option: expected KEY=VALUE, got {item!r}")
-        try:
-            mapping[key.strip()] = yaml.safe_load(raw) if raw.strip() else raw
-        except yaml.YAMLError:
-            mapping[key.strip()] = raw
+    mapping = parse_key_values(items, "--driver-option")
     if port is not None:
         mapping["port"] = port
     if cfg_cls is None:

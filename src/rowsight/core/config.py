@@ -24,7 +24,7 @@ import re
 import reprlib
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any, TypeVar
@@ -379,6 +379,25 @@ def to_mapping(config: Any) -> dict[str, Any]:
         return v
 
     return typing.cast(dict[str, Any], plain(config))
+
+
+def parse_key_values(items: Sequence[str], option: str = "--set") -> dict[str, Any]:
+    """``KEY=VALUE`` command-line settings → a mapping; values are read as YAML (numbers, lists, ``null``) with
+    the limits of :func:`parse_yaml`, and kept as the raw string when they are not valid YAML.
+
+    Raises:
+        ConfigError: An item without ``=`` or with an empty key, named with *option*.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"{option}: expected KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = parse_yaml(raw) if raw.strip() else raw
+        except yaml.YAMLError:
+            out[key.strip()] = raw
+    return out
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:

@@ -386,11 +386,11 @@ class VegetationDetector:
         else:
             g, level = self._greenness(small, nir_s)
             veg = apply_level(g, level)
-        det = self._plants(veg, g, level, image.shape[:2])
-        if self.box_threshold == "otsu" and self.scale < 1.0 and len(det) and self.spec.bgr_weights is not None:
-            hi_level = auto_level(g, "otsu")
-            if hi_level > level:
-                det = self._refine_full_res(det, image, hi_level)
+        hi_level = auto_level(g, "otsu") if self.box_threshold == "otsu" else None  # once: boxes and refinement
+        det = self._plants(veg, g, level, image.shape[:2], hi_level)
+        if hi_level is not None and hi_level > level and self.scale < 1.0 and len(det) \
+                and self.spec.bgr_weights is not None:
+            det = self._refine_full_res(det, image, hi_level)
         return det
 
     def _refine_full_res(self, det: Detections, image: NDArray[np.uint8], hi_level: float) -> Detections:
@@ -437,14 +437,11 @@ class VegetationDetector:
         return self._plants(veg, None, 0.0, (h, w))
 
     def _box_extents(self, comps: Any, idx: NDArray[np.int64], g: NDArray[np.uint8] | None,
-                     level: float) -> NDArray[np.float64]:
+                     level: float, hi_level: float | None) -> NDArray[np.float64]:
         """``(len(idx), 4)`` working-resolution boxes of components *idx*: their full extent, or (``box_threshold
-        "otsu"``) the extent of their pixels above Otsu's level."""
+        "otsu"``, *hi_level* Otsu's level of *g*) the extent of their pixels above *hi_level*."""
         cb = comps.xyxy[idx]
-        if self.box_threshold == "mask" or g is None:
-            return cb
-        hi_level = auto_level(g, "otsu")
-        if hi_level <= level:
+        if hi_level is None or g is None or hi_level <= level:
             return cb
         core = np.where(apply_level(g, hi_level), comps.labels, 0)
         slices = ndimage.find_objects(core, max_label=len(comps))
@@ -461,8 +458,10 @@ class VegetationDetector:
         g: NDArray[np.uint8] | None,
         level: float,
         full_hw: tuple[int, ...],
+        hi_level: float | None = None,
     ) -> Detections:
-        """Detections from a working-resolution vegetation mask (and its greenness, for scores)."""
+        """Detections from a working-resolution vegetation mask (and its greenness, for scores; with
+        *hi_level*, Otsu's level of the greenness, boxes are the extent of the pixels above it)."""
         h, w = int(full_hw[0]), int(full_hw[1])
         hs, ws = veg.shape
         if not veg.any():
@@ -496,7 +495,7 @@ class VegetationDetector:
         boxes = np.empty((k, 4))
         boxes[:, :2] = np.inf
         boxes[:, 2:] = -np.inf
-        cb = self._box_extents(comps, idx, g, level)
+        cb = self._box_extents(comps, idx, g, level, hi_level)
         for j, red in ((0, np.minimum), (1, np.minimum), (2, np.maximum), (3, np.maximum)):
             red.at(boxes[:, j], groups, cb[:, j])
         boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]] * sx, 0, w)

@@ -8,29 +8,20 @@ mirror the steps of :meth:`rowsight.track.fieldmap.FieldMapTracker.update`: pred
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields
 
+from rowsight.core.config import bounded, check_fields
 from rowsight.core.errors import ConfigError
 from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
 
 
-def _check(obj: object, rules: dict[str, tuple[float, float, bool, bool]]) -> None:
-    """Validate numeric fields: ``name -> (low, high, low_inclusive, high_inclusive)``."""
-    cls = type(obj).__name__
-    for name, (lo, hi, lo_in, hi_in) in rules.items():
-        v = getattr(obj, name)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
-            raise ConfigError(f"{cls}.{name}: expected a finite number, got {v!r}")
-        ok_lo = v >= lo if lo_in else v > lo
-        ok_hi = v <= hi if hi_in else v < hi
-        if not (ok_lo and ok_hi):
-            lb, rb = ("[" if lo_in else "("), ("]" if hi_in else ")")
-            raise ConfigError(f"{cls}.{name}: expected a value in {lb}{lo:g}, {hi:g}{rb}, got {v!r}")
+def _check(obj: object) -> None:
+    """Validate the declared bounds (:func:`rowsight.core.config.check_fields`) and that integer fields hold
+    integers (a config built in Python skips :func:`~rowsight.core.config.from_mapping`'s coercion)."""
+    check_fields(obj)
     for f in fields(obj):  # type: ignore[arg-type]
         if f.type in ("int", int) and not isinstance(getattr(obj, f.name), int | bool):
-            raise ConfigError(f"{cls}.{f.name}: expected an integer, got {getattr(obj, f.name)!r}")
-
+            raise ConfigError(f"{type(obj).__name__}.{f.name}: expected an integer, got {getattr(obj, f.name)!r}")
 
 
 @dataclass(frozen=True)
@@ -51,16 +42,14 @@ class MotionConfig:
     """
 
     use_images: bool = True
-    frame_rate_hz: float = DEFAULT_FRAME_RATE_HZ
-    vo_weight: float = 0.7
-    max_speed_mps: float = 3.0
-    max_accel_mps2: float = 3.0
-    max_yaw_rate_rad_s: float = 1.5
+    frame_rate_hz: float = bounded(DEFAULT_FRAME_RATE_HZ, gt=0, le=10_000, unit="Hz")
+    vo_weight: float = bounded(0.7, ge=0, le=1)
+    max_speed_mps: float = bounded(3.0, gt=0, le=100, unit="m/s")
+    max_accel_mps2: float = bounded(3.0, gt=0, le=1000, unit="m/s²")
+    max_yaw_rate_rad_s: float = bounded(1.5, gt=0, le=100, unit="rad/s")
 
     def __post_init__(self) -> None:
-        _check(self, {"frame_rate_hz": (0, 10_000, False, True), "vo_weight": (0, 1, True, True),
-                      "max_speed_mps": (0, 100, False, True), "max_accel_mps2": (0, 1000, False, True),
-                      "max_yaw_rate_rad_s": (0, 100, False, True)})
+        _check(self)
 
 
 @dataclass(frozen=True)
@@ -88,23 +77,19 @@ class AssociationConfig:
             be accepted.
     """
 
-    gate_m: float = 0.05
-    max_gate_m: float = 0.12
-    gate_spacing_fraction: float = 0.35
-    border_margin_px: float = 8.0
-    position_window: int = 40
-    coarse_sigma_m: float = 0.03
-    relocalize_sigma_m: float = 0.06
-    relocalize_tol_m: float = 0.02
-    global_search_sigma_m: float = 0.3
-    min_inlier_fraction: float = 0.5
+    gate_m: float = bounded(0.05, gt=0, le=10, unit="m")
+    max_gate_m: float = bounded(0.12, gt=0, le=10, unit="m")
+    gate_spacing_fraction: float = bounded(0.35, gt=0, le=1)
+    border_margin_px: float = bounded(8.0, ge=0, le=1000, unit="px")
+    position_window: int = bounded(40, ge=1, le=1_000_000)
+    coarse_sigma_m: float = bounded(0.03, gt=0, le=10, unit="m")
+    relocalize_sigma_m: float = bounded(0.06, gt=0, le=10, unit="m")
+    relocalize_tol_m: float = bounded(0.02, gt=0, le=1, unit="m")
+    global_search_sigma_m: float = bounded(0.3, gt=0, le=100, unit="m")
+    min_inlier_fraction: float = bounded(0.5, gt=0, le=1)
 
     def __post_init__(self) -> None:
-        _check(self, {"gate_m": (0, 10, False, True), "max_gate_m": (0, 10, False, True),
-                      "gate_spacing_fraction": (0, 1, False, True), "border_margin_px": (0, 1000, True, True),
-                      "position_window": (1, 1_000_000, True, True), "coarse_sigma_m": (0, 10, False, True),
-                      "relocalize_sigma_m": (0, 10, False, True), "relocalize_tol_m": (0, 1, False, True),
-                      "global_search_sigma_m": (0, 100, False, True), "min_inlier_fraction": (0, 1, False, True)})
+        _check(self)
         if self.max_gate_m < self.gate_m:
             raise ConfigError(f"AssociationConfig.max_gate_m: expected >= gate_m ({self.gate_m}), "
                               f"got {self.max_gate_m}")
@@ -126,16 +111,14 @@ class LifecycleConfig:
             ids are withheld for at most this many frames with detections.
     """
 
-    min_hits: int = 2
-    max_tentative_misses: int = 3
-    min_separation_m: float = 0.07
-    fragment_overlap: float = 0.5
-    lost_patience_frames: int = 45
+    min_hits: int = bounded(2, ge=1, le=10_000)
+    max_tentative_misses: int = bounded(3, ge=0, le=10_000)
+    min_separation_m: float = bounded(0.07, ge=0, le=10, unit="m")
+    fragment_overlap: float = bounded(0.5, gt=0, le=1)
+    lost_patience_frames: int = bounded(45, ge=0, le=1_000_000)
 
     def __post_init__(self) -> None:
-        _check(self, {"min_hits": (1, 10_000, True, True), "max_tentative_misses": (0, 10_000, True, True),
-                      "min_separation_m": (0, 10, True, True), "fragment_overlap": (0, 1, False, True),
-                      "lost_patience_frames": (0, 1_000_000, True, True)})
+        _check(self)
 
 
 @dataclass(frozen=True)
@@ -159,18 +142,16 @@ class ReportConfig:
     """
 
     refine_boxes: bool = True
-    offset_smoothing: float = 0.25
-    size_smoothing: float = 0.1
-    border_blend: float = 1.0
+    offset_smoothing: float = bounded(0.25, ge=0, le=1)
+    size_smoothing: float = bounded(0.1, gt=0, le=1)
+    border_blend: float = bounded(1.0, ge=0, le=1)
     fill_missing: bool = True
-    max_fill_frames: int = 8
-    min_detection_ratio: float = 0.6
-    min_visibility: float = 0.25
+    max_fill_frames: int = bounded(8, ge=0, le=1_000_000)
+    min_detection_ratio: float = bounded(0.6, ge=0, le=1)
+    min_visibility: float = bounded(0.25, ge=0, le=1)
 
     def __post_init__(self) -> None:
-        _check(self, {"offset_smoothing": (0, 1, True, True), "size_smoothing": (0, 1, False, True),
-                      "border_blend": (0, 1, True, True), "max_fill_frames": (0, 1_000_000, True, True),
-                      "min_detection_ratio": (0, 1, True, True), "min_visibility": (0, 1, True, True)})
+        _check(self)
 
 
 @dataclass(frozen=True)
