@@ -51,6 +51,7 @@ from rowsight.eval.spray import ACTUAL_EVENTS_FILE
 from rowsight.io.feed import FrameDetector, FrameFeed
 from rowsight.io.odometry import read_odometry_csv
 from rowsight.track.base import ResumableTracker, check_tracker
+from rowsight.track.fieldmap.config import LifecycleConfig
 
 
 @dataclass
@@ -146,7 +147,7 @@ def driver_options(driver: str, items: list[str] | tuple[str, ...] = (), port: s
 #: after it enters the image. Raising it refuses booms mounted closer behind the camera.
 REACTION_SPEED_MPS = 1.0
 #: Frames the tracker needs before it reports a plant (fieldmap's default ``lifecycle.min_hits``).
-REACTION_FRAMES = 2
+REACTION_FRAMES = LifecycleConfig().min_hits
 
 
 def _reaction_distance_m(boom: Boom, feed: FrameFeed) -> float:
