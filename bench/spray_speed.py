@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
+import resource
 import tempfile
 import time
 from collections.abc import Callable
@@ -85,8 +87,13 @@ def decode_only(seq: Path) -> tuple[float, int]:
     return time.perf_counter() - t0, n
 
 
-def pipeline(seq: Path, work: Path, commit_frames: int, prefetch: int) -> tuple[float, _Clock, Any]:
-    """Seconds of a whole spray run, the per-stage clock and the run's result."""
+def _cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def pipeline(seq: Path, work: Path, commit_frames: int, prefetch: int) -> tuple[float, float, _Clock, Any]:
+    """Wall seconds and CPU seconds (all threads) of a whole spray run, the per-stage clock and its result."""
     clock = _Clock()
     patches = [(io_images.cv2, "imdecode", "decode"), (FieldMapTracker, "update", "track"),
                (SprayPlanner, "step", "plan"), (SqlLedger, "commit", "ledger"), (SqlLedger, "finish_run", "ledger"),
@@ -96,14 +103,14 @@ def pipeline(seq: Path, work: Path, commit_frames: int, prefetch: int) -> tuple[
         setattr(obj, name, clock.wrap(stage, getattr(obj, name)))
     try:
         det = _TimedDetector(build_detector(None, load_camera(seq / "calib.yaml")), clock)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_s()
         res = run_spray(seq, f"sqlite:///{work / f'ledger{prefetch}.db'}", work / f"out{prefetch}", detector=det,
                         grouping=CommitGrouping(max_frames=commit_frames), prefetch=prefetch)
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, _cpu_s() - c0
     finally:
         for obj, name, fn in saved:
             setattr(obj, name, fn)
-    return total, clock, res
+    return total, cpu, clock, res
 
 
 def main() -> None:
@@ -119,13 +126,15 @@ def main() -> None:
         run = TopDownSimulator().run("back-and-forth", seed=a.seed, frames=a.frames)
         seq = write_sequence(run, work / "seq")
         decode_s, n = min(decode_only(seq) for _ in range(2))
-        seq_s, clock, res = pipeline(seq, work, a.commit_frames, 0)
-        par_s, _, _ = pipeline(seq, work, a.commit_frames, FEED_PREFETCH)
+        seq_s, _, clock, res = pipeline(seq, work, a.commit_frames, 0)
+        par_s, par_cpu_s, _, _ = pipeline(seq, work, a.commit_frames, FEED_PREFETCH)
         decode_s = min(decode_s, decode_only(seq)[0])
         with open_source(seq) as src:
             w, h = src.image_size or (0, 0)
     per = {k: 1000.0 * v / n for k, v in clock.s.items()}
-    seq_ms, par_ms, decode_ms = (1000.0 * s / n for s in (seq_s, par_s, decode_s))
+    seq_ms, par_ms, decode_ms, cpu_ms = (1000.0 * s / n for s in (seq_s, par_s, decode_s, par_cpu_s))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    floor_ms = cpu_ms / cores
     other_ms = seq_ms - sum(per.values())
     ratio, ratio_seq = decode_ms / par_ms, decode_ms / seq_ms
     lines = [
@@ -135,18 +144,23 @@ def main() -> None:
         "| | ms/frame | share of the sequential pipeline |",
         "|---|---:|---:|",
         f"| decode only (open_source iteration, best of three) | {decode_ms:.1f} | |",
-        f"| **spray pipeline as shipped** (decode + detect {FEED_PREFETCH} frames ahead in a worker thread) | "
-        f"**{par_ms:.1f}** | |",
+        f"| **spray pipeline as shipped** (decoding and detection in two worker threads, {FEED_PREFETCH} frames "
+        f"ahead) | **{par_ms:.1f}** | |",
+        f"| — its CPU time, all threads | {cpu_ms:.1f} | |",
         f"| spray pipeline, one thread (for the breakdown) | {seq_ms:.1f} | 100 % |",
         *(f"| — {k} | {per[k]:.1f} | {100 * per[k] / seq_ms:.0f} % |" for k in STAGES),
         f"| — other (feed, session, sinks, start-up, outputs) | {other_ms:.1f} | {100 * other_ms / seq_ms:.0f} % |",
         "",
         f"Speed ratio (decode-only time / pipeline time): **{ratio:.2f}×** as shipped, {ratio_seq:.2f}× on one "
         "thread (target ≥ 0.5×).",
+        "",
+        f"CPU bound on this machine: {cpu_ms:.1f} ms of CPU per frame over {cores} cores is at least "
+        f"{floor_ms:.1f} ms/frame however well the stages overlap, a ratio of at most {decode_ms / floor_ms:.2f}×.",
     ]
     data = {"frames": n, "width_px": w, "height_px": h, "commit_frames": a.commit_frames, "commits": res.commits,
             "decode_only_ms_per_frame": decode_ms, "pipeline_ms_per_frame": par_ms,
             "pipeline_one_thread_ms_per_frame": seq_ms, "ratio": ratio, "ratio_one_thread": ratio_seq,
+            "cpu_ms_per_frame": cpu_ms, "cores": cores, "cpu_bound_ms_per_frame": floor_ms,
             "prefetch": FEED_PREFETCH, "stage_ms_per_frame": {**per, "other": other_ms}, "stage_calls": clock.calls}
     emit("\n".join(lines), a.markdown, a.json, data)
 

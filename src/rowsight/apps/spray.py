@@ -222,7 +222,7 @@ def run_spray(
         config: YAML in the layout of ``configs/default.yaml`` (tracker and detector keys).
         grouping: Commit grouping bounds (default :class:`CommitGrouping`).
         warn: Receives visible warnings (an assumed camera).
-        prefetch: Frames the feed decodes and detects ahead in a worker thread (0: none).
+        prefetch: Frames the feed decodes and detects ahead of the tracker, in two worker threads (0: none).
 
     Raises:
         InputError: Bad input (source, calibration, ledger, an old checkpoint), before any valve moves.

@@ -29,6 +29,9 @@ class InputError(RowsightError):
         tail = f", got {got}" if got is not None else ""
         super().__init__(f"{where}expected {expected}{tail}")
 
+    def __reduce__(self) -> tuple[type, tuple[str | None, str, str | None]]:  # pickles with its three parts
+        return (type(self), (self.source, self.expected, self.got))
+
 
 class CalibrationError(InputError):
     """A camera calibration file or value is invalid."""

@@ -71,9 +71,11 @@ from rowsight.vision.threshold import (
     HsvRange,
     ThresholdMethod,
     apply_level,
-    auto_level,
+    histogram_u8,
     hsv_mask,
     illuminance_hsv_range,
+    min_error_from_histogram,
+    otsu_from_histogram,
 )
 
 log = logging.getLogger(__name__)
@@ -305,17 +307,21 @@ class VegetationDetector:
 
     def _greenness(
         self, small: NDArray[np.uint8], nir: NDArray[np.generic] | None
-    ) -> tuple[NDArray[np.uint8], float]:
-        """Smoothed greenness ``(h, w)`` uint8 at working resolution and its threshold level."""
+    ) -> tuple[NDArray[np.uint8], float, NDArray[np.float64]]:
+        """Smoothed greenness ``(h, w)`` uint8 at working resolution, its threshold level and its ``(256,)``
+        histogram."""
         g = index_u8(self.index, small, nir)
         if self._sigma() >= 0.3:
             g = cv2.GaussianBlur(g, (0, 0), self._sigma())
+        hist = histogram_u8(g)
         if self.threshold_method == "fixed":
             level = float(self.spec.to_u8(self.fixed_threshold))
         else:
             floor = float(self.spec.to_u8(self.index_floor))
-            level = auto_level(g, self.threshold_method, floor)  # type: ignore[arg-type]
-        return g, level
+            auto = min_error_from_histogram(hist) if self.threshold_method == "min_error" \
+                else otsu_from_histogram(hist)
+            level = max(auto, floor)
+        return g, level, hist
 
     def _hsv(self, small: NDArray[np.uint8]) -> NDArray[np.bool_]:
         if self._sigma() >= 0.3:
@@ -351,7 +357,7 @@ class VegetationDetector:
                 up = cv2.resize(m.view(np.uint8) * np.uint8(255), (w, h), interpolation=cv2.INTER_LINEAR)
                 m = up > 127
         else:
-            g, level = self._greenness(small, nir_s)
+            g, level, _ = self._greenness(small, nir_s)
             if g.shape != (h, w):
                 g = cv2.resize(g, (w, h), interpolation=cv2.INTER_LINEAR)
             m = apply_level(g, level)
@@ -383,10 +389,11 @@ class VegetationDetector:
             veg = self._hsv(small)
             g = index_u8("exg_rgb", small)
             level = float(index_spec("exg_rgb").to_u8(0.0))
+            hist = histogram_u8(g)
         else:
-            g, level = self._greenness(small, nir_s)
+            g, level, hist = self._greenness(small, nir_s)
             veg = apply_level(g, level)
-        hi_level = auto_level(g, "otsu") if self.box_threshold == "otsu" else None  # once: boxes and refinement
+        hi_level = otsu_from_histogram(hist) if self.box_threshold == "otsu" else None  # boxes and refinement
         det = self._plants(veg, g, level, image.shape[:2], hi_level)
         if hi_level is not None and hi_level > level and self.scale < 1.0 and len(det) \
                 and self.spec.bgr_weights is not None:

@@ -19,9 +19,7 @@ frames.
 
 from __future__ import annotations
 
-import queue
-import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -33,6 +31,7 @@ from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
 from rowsight.core.frame import Frame, Odometry
 from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
+from rowsight.io.background import background
 from rowsight.io.mot import MotRecords, SeqInfo, read_mot, read_seqinfo
 from rowsight.io.odometry import OdometryTrack
 from rowsight.io.sources import SourceStats, open_source
@@ -126,9 +125,10 @@ class FrameFeed:
         odometry: Wheel odometry by frame.
         use_images: Decode the images even when detections come from a file (trackers with image
             ego-motion want them); ``False`` reads detections alone when a file has them.
-        prefetch: Decode (and detect) up to this many frames ahead in a background thread, while the caller
-            works on the current one (OpenCV releases the interpreter lock while decoding); 0: no thread.
-            The items and their order are the same either way.
+        prefetch: Decode (and detect) up to this many frames ahead of the caller, while it works on the
+            current one: decoding and detection run in two worker threads (OpenCV releases the interpreter
+            lock while it decodes and filters); 0: everything in the caller's thread. The items and their order
+            are the same either way.
 
     Raises:
         InputError: *source* is missing; neither images nor a detection file; a detection file naming
@@ -228,67 +228,58 @@ class FrameFeed:
         """Whether detections come from a detector (there is no detection file)."""
         return self._records is None
 
-    def _from_source(self, start: int) -> Iterator[FeedItem]:
-        if self._records is None and self.detector is None:
-            raise InputError(self.source, "a detector or a detection file for a source without one", "neither")
+    def _frames(self, start: int) -> Iterator[Frame]:
+        """Decoded frames from index ``start - 1`` on (the source's frame rate, length and stats land here)."""
         with open_source(self.source) as src:
             self.frame_rate_hz = src.frame_rate_hz
             self.total_frames = src.num_frames
             try:
-                for frame in src.iter_from(start - 1):
-                    f = frame.index + 1
-                    if self._records is not None:
-                        dets = self._file_detections(f)
-                    else:
-                        assert self.detector is not None
-                        dets = self.detector.detect(frame)
-                    odo = self.odometry.at_frame(frame.index) if self.odometry is not None else None
-                    yield FeedItem(f, frame.t_s, frame, dets, odo)
+                yield from src.iter_from(start - 1)
             finally:
                 self.stats = src.stats
 
-    def _prefetched(self, start: int) -> Iterator[FeedItem]:
-        """:meth:`_from_source` run in a worker thread, *prefetch* items ahead; its errors are raised here."""
-        items: queue.Queue[tuple[str, object]] = queue.Queue(maxsize=self.prefetch)
-        stop = threading.Event()
+    def _item(self, frame: Frame) -> FeedItem:
+        f = frame.index + 1
+        if self._records is not None:
+            dets = self._file_detections(f)
+        else:
+            assert self.detector is not None
+            dets = self.detector.detect(frame)
+        odo = self.odometry.at_frame(frame.index) if self.odometry is not None else None
+        return FeedItem(f, frame.t_s, frame, dets, odo)
 
-        def work() -> None:
-            source = self._from_source(start)
-            try:
-                for item in source:
-                    while not stop.is_set():
-                        try:
-                            items.put(("item", item), timeout=0.1)
-                            break
-                        except queue.Full:
-                            continue
-                    if stop.is_set():
-                        return
-                items.put(("end", None))
-            except BaseException as exc:  # handed to the consumer, which raises it
-                items.put(("error", exc))
-            finally:
-                source.close()  # releases the video file or folder listing
+    def _check_detections(self) -> None:
+        if self._records is None and self.detector is None:
+            raise InputError(self.source, "a detector or a detection file for a source without one", "neither")
 
-        worker = threading.Thread(target=work, name="rowsight-feed", daemon=True)
-        worker.start()
+    def _from_source(self, start: int) -> Iterator[FeedItem]:
+        self._check_detections()
+        frames = self._frames(start)
         try:
-            while True:
-                kind, value = items.get()
-                if kind == "end":
-                    return
-                if kind == "error":
-                    assert isinstance(value, BaseException)
-                    raise value
-                assert isinstance(value, FeedItem)
-                yield value
+            for frame in frames:
+                yield self._item(frame)
         finally:
-            stop.set()
-            while worker.is_alive():  # unblock a worker waiting for room, then let it finish
-                try:
-                    items.get_nowait()
-                except queue.Empty:
-                    worker.join(timeout=0.05)
+            frames.close()
+
+    def _prefetched(self, start: int) -> Iterator[FeedItem]:
+        """Decoding and detection in two worker threads, each up to *prefetch* frames ahead of the next stage
+        (a three-stage pipeline: decode → detect → the caller); their errors are raised here."""
+        self._check_detections()
+        frames = background(self._frames(start), self.prefetch, "rowsight-decode")
+        if self.detector is None:  # detections from a file: decoding is the only stage worth a thread
+            return _mapped(self._item, frames)
+        return background(_mapped(self._item, frames), self.prefetch, "rowsight-detect")
+
+
+def _mapped(fn: Callable[[Frame], FeedItem], frames: Iterator[Frame]) -> Iterator[FeedItem]:
+    """``fn`` over *frames*, closing *frames* (and so its thread) when closed itself."""
+    try:
+        for frame in frames:
+            yield fn(frame)
+    finally:
+        close = getattr(frames, "close", None)
+        if close is not None:
+            close()
 
 
 __all__ = [

@@ -72,16 +72,26 @@ class ImageEgoMotion:
         ransac_threshold_m: RANSAC inlier threshold on the ground, metres.
         min_inliers: Fewer inliers than this → ``ok=False``.
         exclude_margin_px: Pixels added around excluded boxes (plants) when choosing corners.
+        win_size_px: Lucas–Kanade window side at the down-scaled resolution (odd). Larger windows track
+            blurrier, flatter soil but cost about ``win²`` per corner.
+        max_level: Pyramid levels above the down-scaled image. Each level doubles the largest motion that can
+            be followed (about ``win / 2 · 2^level`` down-scaled pixels per frame).
+        check_backward: Track every corner back to the previous image and drop those that do not return within
+            a pixel (twice the flow cost; RANSAC rejects most bad tracks in any case).
     """
 
     def __init__(self, camera: Camera, scale: float = 0.25, max_features: int = 120,
-                 ransac_threshold_m: float = 0.004, min_inliers: int = 12, exclude_margin_px: float = 8.0) -> None:
+                 ransac_threshold_m: float = 0.004, min_inliers: int = 12, exclude_margin_px: float = 8.0,
+                 win_size_px: int = 11, max_level: int = 3, check_backward: bool = True) -> None:
         self.camera = camera
         self.scale = scale
         self.max_features = max_features
         self.ransac_threshold_m = ransac_threshold_m
         self.min_inliers = min_inliers
         self.exclude_margin_px = exclude_margin_px
+        self.win_size_px = int(win_size_px)
+        self.max_level = int(max_level)
+        self.check_backward = bool(check_backward)
         self._prev_gray: NDArray[np.uint8] | None = None
         self._prev_pts: NDArray[np.float32] | None = None
 
@@ -126,10 +136,14 @@ class ImageEgoMotion:
             return EgoMotion.failed("first frame", "image")
         if len(prev_pts) < self.min_inliers:
             return EgoMotion.failed(f"only {len(prev_pts)} corners on the ground", "image")
-        nxt, status, _ = cv2.calcOpticalFlowPyrLK(prev_gray, gray, prev_pts, None, winSize=(15, 15), maxLevel=3)
-        back, status_b, _ = cv2.calcOpticalFlowPyrLK(gray, prev_gray, nxt, None, winSize=(15, 15), maxLevel=3)
-        good = (status.reshape(-1) == 1) & (status_b.reshape(-1) == 1)
-        good &= np.linalg.norm((back - prev_pts).reshape(-1, 2), axis=1) < 1.0
+        win = (self.win_size_px, self.win_size_px)
+        nxt, status, _ = cv2.calcOpticalFlowPyrLK(prev_gray, gray, prev_pts, None, winSize=win, maxLevel=self.max_level)
+        good = status.reshape(-1) == 1
+        if self.check_backward:
+            back, status_b, _ = cv2.calcOpticalFlowPyrLK(gray, prev_gray, nxt, None, winSize=win,
+                                                         maxLevel=self.max_level)
+            good &= status_b.reshape(-1) == 1
+            good &= np.linalg.norm((back - prev_pts).reshape(-1, 2), axis=1) < 1.0
         if good.sum() < self.min_inliers:
             return EgoMotion.failed(f"only {int(good.sum())} corners tracked", "image")
         inv = 1.0 / self.scale
