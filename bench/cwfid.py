@@ -3,8 +3,11 @@
 Usage::
 
     python bench/cwfid.py DATA_DIR [--json OUT] [--set key=value ...] [--iou-threshold 0.5] [--ablations]
+    python bench/cwfid.py ../shared/data/cwfid --set split_touching=true --set split_neck_ratio=0.3
 
 ``DATA_DIR`` is a CWFID folder (``images/``, ``masks/``, ``annotations/``; read in place, never copied).
+Each ``--set KEY=VALUE`` overrides one ``VegetationDetectorConfig`` field (values parsed as YAML, checked
+against the field's bounds), e.g. ``--set split_touching=true`` to split touching plants.
 For every image it runs the ``vegetation`` detector (defaults, or ``--set`` options) and, in the same run,
 the naive baseline (un-normalised ExG ``2G − R − B`` + Otsu, no smoothing or cleanup), and prints:
 

@@ -107,6 +107,26 @@ SECTIONS: tuple[Section, ...] = (
         "spray_speed.md",
     ),
     Section(
+        "Learned plant detector (ONNX, trained by rowsight) on real images it never saw",
+        "rowsight train detector --cwfid ../shared/data/cwfid --skopje ../shared/data/skopje --hold-out-fold K "
+        "--out foldK.onnx  (K = 0, 1); python bench/learned_detector.py --cwfid ../shared/data/cwfid --skopje "
+        "../shared/data/skopje --models fold0.onnx fold1.onnx --markdown bench/results/learned_detector.md "
+        "--json bench/results/learned_detector.json",
+        "Two-fold cross-validation: the model of fold K was trained on 120 simulator images and the real images "
+        "whose index (name order) is not ≡ K (mod 2); it is scored only on the images ≡ K, which it never saw. "
+        "Its thresholds (score, class-agnostic NMS) were chosen on its own CWFID training images. `--crop carrot` "
+        "maps carrot to crop and every other class to weed. The shipped model (`rowsight/models/plants.onnx`) is "
+        "fold 0's. Speed: one core, the fold-0 model against the vegetation detector on the same CWFID images.",
+        "learned_detector.md",
+    ),
+    Section(
+        "Lettuce tray (red-leaf and green lettuces on a white tray; evaluation only)",
+        "python bench/lettuce_tray.py ../shared/data/lettuce_rgbd --out OVERLAYS --json "
+        "bench/results/lettuce_tray.json (the counts by eye are written into bench/results/lettuce_tray.md)",
+        "The set has no ground truth: boxes per date from the bench, plant views counted by eye on its overlays.",
+        "lettuce_tray.md",
+    ),
+    Section(
         "Detector speed",
         "taskset -c 1 python bench/bench_detector.py --frames 500 > bench/results/detector_speed.log; "
         "taskset -c 1 python bench/bench_detector.py --frames 500 --set box_threshold=mask "
@@ -229,6 +249,31 @@ def _spray_speed_rows(d: dict[str, Any]) -> list[str]:
             f"largest stages, ms/frame: {where}) | decode only: {d['decode_only_ms_per_frame']:.1f} ms/frame |"]
 
 
+def _learned_rows(d: dict[str, Any]) -> list[str]:
+    rows = []
+    cw, sk, sp = d.get("cwfid", {}), d.get("skopje", {}), d.get("speed", {})
+    folds = [v for k, v in cw.items() if k.startswith("onnx fold")]
+    if folds:
+        veg = cw.get("vegetation", {})
+        rows.append(f"| CWFID plants, learned detector (held-out folds) | {int(sum(f['images'] for f in folds))} "
+                    f"images | F1 {min(f['f1'] for f in folds):.3f} / pooled {cw['onnx pooled']['f1']:.3f}, crop/weed "
+                    f"accuracy {min(f['crop_weed_accuracy'] for f in folds):.3f} / "
+                    f"{cw['onnx pooled']['crop_weed_accuracy']:.3f} (floors 0.65, 0.90) | vegetation F1 "
+                    f"{veg.get('f1', float('nan')):.3f} |")
+    sf = [v for k, v in sk.items() if k.startswith("onnx fold")]
+    if sf:
+        rows.append(f"| Skopje carrot pixels, learned detector (held-out folds) | {int(sum(f['images'] for f in sf))} "
+                    f"images | crop IoU {min(f['crop_iou'] for f in sf):.3f} / {sk['onnx pooled']['crop_iou']:.3f}, "
+                    f"weed IoU {min(f['weed_iou'] for f in sf):.3f} / {sk['onnx pooled']['weed_iou']:.3f} "
+                    "(floors 0.65, 0.55) | all vegetation crop: crop IoU "
+                    f"{sk.get('all vegetation crop', {}).get('crop_iou', float('nan')):.3f} |")
+    if sp:
+        rows.append(f"| Learned detector speed, one core, 640 px input | {sp['image_px']} | "
+                    f"{sp['onnx_fps']:.1f} frames/s ({sp['ratio_onnx_to_vegetation_time']:.1f}× the vegetation "
+                    f"detector's time) | vegetation {sp['vegetation_ms_per_frame']:.1f} ms/frame |")
+    return rows
+
+
 def _golden_rows() -> list[str]:
     if not GOLDEN.is_file():
         return []
@@ -244,7 +289,7 @@ def readme_block() -> str:
     rows: list[str] = []
     for name, fn in (("lettucemot.json", _lettucemot_rows), ("sim_tracking.json", _sim_rows),
                      ("spray_eval.json", _spray_rows), ("cwfid.json", _cwfid_rows),
-                     ("spray_speed.json", _spray_speed_rows)):
+                     ("spray_speed.json", _spray_speed_rows), ("learned_detector.json", _learned_rows)):
         d = _load(name)
         if d is not None:
             rows += fn(d)

@@ -18,8 +18,9 @@ ALLOWED = {
     "sim": {"core", "io"},
     "eval": {"core", "io"},
     "viz": {"core", "io"},
+    "train": {"core", "vision", "detect", "io", "sim", "eval"},
     "apps": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz"},
-    "cli": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz", "apps"},
+    "cli": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz", "apps", "train"},
 }
 
 

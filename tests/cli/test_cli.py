@@ -102,7 +102,7 @@ def test_track_detector_option(seq, tmp_path):
     rowsight("track", seq, "--out", tmp_path / "veg.txt", "--detector", "vegetation")
     assert (tmp_path / "veg.txt").read_text().strip()
     out = rowsight("track", seq, "--out", tmp_path / "x.txt", "--detector", "bogus", check=False)
-    assert out.returncode == 2 and "known: crops, vegetation" in out.stderr
+    assert out.returncode == 2 and "known: crops, onnx, vegetation" in out.stderr
 
 
 def test_track_on_detections_alone(seq, tmp_path):

@@ -32,7 +32,10 @@ from rowsight.detect.base import DETECTORS, Detector, create_detector
 from tests.detect.scenes import scene, soil
 
 create_detector("vegetation")  # imports (registers) the built-in detectors, as every caller would
-NAMES = DETECTORS.names()
+#: Detectors whose answers come from model weights: they need a model file and the synthetic scenes below say
+#: nothing about them; ``test_onnx_contract.py`` holds them to the same contract with built models.
+WEIGHTED = {"onnx"}
+NAMES = [n for n in DETECTORS.names() if n not in WEIGHTED]
 
 #: ``(width_px, height_px)``: VGA, the simulator's portrait 810×1080, full HD, each both ways round.
 SIZES = [(640, 480), (480, 640), (810, 1080), (1080, 810), (1920, 1080), (1080, 1920)]
@@ -204,7 +207,7 @@ def test_masks_match_boxes(name: str, size: tuple[int, int]) -> None:
     assert e.masks is None or e.masks.shape == (0, h, w)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", DETECTORS.names())
 def test_config_mirrors_constructor(name: str) -> None:
     cfg = DETECTORS.config_class(name)
     assert cfg is not None, f"{name} registered without a config class"

@@ -3,11 +3,12 @@ application acts on (never a silent guess), and the detector and tracker it buil
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import json
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -183,21 +184,97 @@ def _fit_image_size(camera: Camera, feed: FrameFeed, source: Path, warn: Warn) -
     return camera.scaled_to(size[0], size[1])
 
 
+#: Why a detector may lack an option, for :func:`check_detector_options`' messages.
+_OPTION_NOTES = {"crop": "it tells no species apart", "model": "it has no model file"}
+
+
+def _takes_camera(name: str) -> bool:
+    from rowsight.detect.base import DETECTORS, load_builtin_detectors
+
+    load_builtin_detectors()
+    return "camera" in inspect.signature(DETECTORS.get(name)).parameters
+
+
+def detector_fields(name: str) -> tuple[str, ...]:
+    """The configuration keys of a registered detector (its config dataclass's fields)."""
+    from rowsight.apps.settings import component_classes
+
+    _, cfg_cls = component_classes("detector", name)
+    return tuple(f.name for f in dataclasses.fields(cfg_cls))
+
+
+def check_detector_options(name: str, options: Mapping[str, Any], flags: Mapping[str, str] | None = None) -> None:
+    """Refuse options a detector does not have, in one line naming the option's command-line flag.
+
+    Args:
+        name: A registered detector name.
+        options: Configuration keys to set (``{"model": "m.onnx", "crop": "carrot"}``).
+        flags: The command-line flag of each key, for messages (``{"crop": "--crop"}``).
+
+    Raises:
+        ConfigError: ``"--crop: the 'vegetation' detector has no option 'crop' (it tells no species apart);
+            detectors that have it: onnx"``.
+    """
+    from rowsight.detect.base import DETECTORS
+
+    check_detector_name(name)
+    fields = detector_fields(name)
+    for key in options:
+        if key in fields:
+            continue
+        having = [n for n in DETECTORS.names() if key in detector_fields(n)]
+        note = f" ({_OPTION_NOTES[key]})" if key in _OPTION_NOTES else ""
+        flag = (flags or {}).get(key, key)
+        raise ConfigError(f"{flag}: the {name!r} detector has no option {key!r}{note}; detectors that have it: "
+                          f"{', '.join(having) or 'none'}")
+
+
+
 def build_detector(detector: str | FrameDetector | None, camera: Camera | None,
-                   config: str | Path | None = None) -> FrameDetector:
+                   config: str | Path | None = None, options: Mapping[str, Any] | None = None,
+                   flags: Mapping[str, str] | None = None) -> FrameDetector:
     """The detector a feed runs on images: an instance as given, else a registered name (default
-    :data:`DEFAULT_DETECTOR`) built with the camera when it takes one, configured by *config*."""
+    :data:`DEFAULT_DETECTOR`) built with the camera when it takes one, configured by *config* and then by
+    *options* (configuration keys set on top, e.g. from command-line flags: checked with
+    :func:`check_detector_options`, their bounds by the config dataclass)."""
     if detector is not None and not isinstance(detector, str):
         return detector
-    from rowsight.apps.settings import build_component
-    from rowsight.detect.base import DETECTORS, create_detector, load_builtin_detectors
+    from rowsight.apps.settings import build_component, component_config, registry
+    from rowsight.detect.base import create_detector
 
     name = detector or DEFAULT_DETECTOR
-    load_builtin_detectors()
-    kw = {"camera": camera} if "camera" in inspect.signature(DETECTORS.get(name)).parameters else {}
+    kw = {"camera": camera} if _takes_camera(name) else {}
+    if options:
+        check_detector_options(name, options, flags)
+        cfg = dataclasses.replace(component_config("detector", name, config), **options)
+        built: FrameDetector = registry("detector").build(name, cfg, **kw)
+        return built
     det: FrameDetector = create_detector(name, **kw) if config is None else build_component(
         "detector", name, config, **kw)
     return det
+
+
+def detector_choice(detector: str | None, config: str | Path | None, options: Mapping[str, Any],
+                    flags: Mapping[str, str] | None = None) -> str | FrameDetector | None:
+    """An application's ``detector`` argument for command-line choices.
+
+    Without *options*, the name (the application builds it with its camera, configured by *config*). With them
+    (``--model`` …), the detector built now, through the registry like any other (:func:`build_detector`): a
+    bad model is refused before any frame is read. Options go only to detectors that take no camera.
+
+    Raises:
+        ConfigError: An unknown detector, an option it does not have, or options for a detector that needs the
+            run's camera (set them in the ``--config`` file instead).
+    """
+    if not options:
+        return detector
+    name = detector or DEFAULT_DETECTOR
+    check_detector_options(name, options, flags)
+    if _takes_camera(name):
+        first = next(iter(options))
+        raise ConfigError(f"{(flags or {}).get(first, first)}: the {name!r} detector takes the run's camera; set "
+                          "its options in the --config file")
+    return build_detector(name, None, config, options)
 
 
 def build_tracker(name: str, camera: Camera | None, config: str | Path | None = None) -> Any:

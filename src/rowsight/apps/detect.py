@@ -1,4 +1,4 @@
-"""The detect application: run a detector over a source and write MOTChallenge detections."""
+"""The detect application: run a detector over a source; write MOTChallenge and COCO detections."""
 
 from __future__ import annotations
 
@@ -7,13 +7,21 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from rowsight.apps.common import Progress, no_progress
 from rowsight.core.detections import Detections
+from rowsight.core.errors import ConfigError
 from rowsight.core.frame import Frame
-from rowsight.detect.base import Detector, create_detector
+from rowsight.detect.base import Detector, class_names, create_detector
+from rowsight.io.coco import CocoImage, CocoWriter
 from rowsight.io.mot import detections_to_mot, write_mot
 from rowsight.io.sources import open_source
+
+#: Values of the ``classes/`` maps.
+SOIL, WEED, CROP = 0, 1, 2
+#: The detections' class id of a crop plant (every other class is a weed) in class maps.
+CROP_CLASS_ID = 0
 
 
 @dataclass
@@ -27,6 +35,8 @@ class DetectResult:
     masks_dir: Path | None = None
     overlay_path: Path | None = None
     per_frame: dict[int, Detections] = field(default_factory=dict)
+    coco_path: Path | None = None
+    classes_dir: Path | None = None
 
 
 def mask_stem(frame: Frame) -> str:
@@ -37,6 +47,42 @@ def mask_stem(frame: Frame) -> str:
     return f"{frame.index + 1:06d}"
 
 
+def coco_image(frame: Frame) -> CocoImage:
+    """The COCO image record of a frame: id = 1-based frame number (as in ``det.txt``), the image's file name
+    (the frame number for video frames)."""
+    name = Path(frame.name).name if frame.name else ""
+    file_name = name if name and not name.startswith("video:") else f"{frame.index + 1:06d}"
+    return CocoImage(frame.index + 1, file_name, int(frame.image.shape[1]), int(frame.image.shape[0]))
+
+
+def class_map(detections: Detections, hw: tuple[int, int]) -> NDArray[np.uint8]:
+    """``(H, W)`` uint8 map of one frame: 0 = soil, 1 = weed, 2 = crop (class id 0).
+
+    Instance masks are painted from the lowest score up, so where they overlap the higher-scoring one wins
+    (of equal scores, the later detection).
+
+    Raises:
+        ConfigError: The detections have no masks.
+    """
+    out = np.zeros(hw, dtype=np.uint8)
+    if not len(detections):
+        return out
+    if detections.masks is None:
+        raise ConfigError("class maps need instance masks: a detector with return_masks")
+    for i in np.argsort(detections.scores, kind="stable"):
+        out[detections.masks[i]] = CROP if detections.class_ids[i] == CROP_CLASS_ID else WEED
+    return out
+
+
+def _check_class_maps(det: Detector) -> None:
+    """Class maps need crop/weed classes and instance masks (``onnx`` with ``crop`` and ``return_masks``)."""
+    if getattr(det, "crop", None) is None:
+        raise ConfigError("class maps (classes/) need a detector that tells crop from weed: --detector onnx "
+                          "--crop NAME")
+    if not getattr(det, "return_masks", False):
+        raise ConfigError("class maps (classes/) need instance masks: a detector with return_masks (--masks)")
+
+
 def run_detect(
     source: str | Path,
     out_dir: str | Path,
@@ -44,33 +90,48 @@ def run_detect(
     write_masks: bool = False,
     overlay: bool = False,
     progress: Progress = no_progress,
+    class_maps: bool = False,
 ) -> DetectResult:
     """Detect plants in every frame of *source*.
 
     Writes ``out_dir/det.txt`` (``frame,-1,left,top,width,height,score,-1,-1,-1``, frames numbered 1… in
-    source order), with *write_masks* one ``out_dir/masks/<image stem>.png`` per frame (255 = vegetation),
-    and with *overlay* ``out_dir/overlay.mp4``.
+    source order) and ``out_dir/detections.json`` (COCO style, :mod:`rowsight.io.coco`: categories are the
+    detector's class names, :func:`rowsight.detect.base.class_names`; RLE segmentations when the detections
+    have masks); with *write_masks* one ``out_dir/masks/<image stem>.png`` per frame (255 = vegetation), with
+    *class_maps* one ``out_dir/classes/<image stem>.png`` per frame (uint8, image size: 0 = soil, 1 = weed,
+    2 = crop; :func:`class_map`), and with *overlay* ``out_dir/overlay.mp4``.
+
+    Raises:
+        ConfigError: *class_maps* with a detector that has no crop/weed classes or returns no masks.
     """
     from rowsight.viz.draw import draw_detections, draw_mask
     from rowsight.viz.video import VideoSink
 
+    det = detector or create_detector("vegetation")
+    if class_maps:
+        _check_class_maps(det)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    det = detector or create_detector("vegetation")
     masks_dir = out / "masks" if write_masks else None
-    if masks_dir is not None:
-        masks_dir.mkdir(exist_ok=True)
+    classes_dir = out / "classes" if class_maps else None
+    for d in (masks_dir, classes_dir):
+        if d is not None:
+            d.mkdir(exist_ok=True)
     per_frame: dict[int, Detections] = {}
+    coco = CocoWriter(class_names(det))
     sink = VideoSink(out / "overlay.mp4") if overlay else None
     with open_source(source) as src:
         total = src.num_frames
         for frame in src:
             d = det.detect(frame)
             per_frame[frame.index + 1] = d.without_masks()
+            coco.add(coco_image(frame), d)
             veg = None
             if masks_dir is not None:
                 veg = _vegetation_mask(det, frame, d)
                 cv2.imwrite(str(masks_dir / f"{mask_stem(frame)}.png"), veg.astype(np.uint8) * 255)
+            if classes_dir is not None:
+                cv2.imwrite(str(classes_dir / f"{mask_stem(frame)}.png"), class_map(d, frame.image.shape[:2]))
             if sink is not None:
                 img = draw_mask(frame.image, veg) if veg is not None else frame.image
                 sink.write(draw_detections(img, d.without_masks()))
@@ -80,6 +141,7 @@ def run_detect(
         sink.close()
     det_path = out / "det.txt"
     write_mot(det_path, detections_to_mot(per_frame), kind="det")
+    coco_path = coco.write(out / "detections.json")
     return DetectResult(
         frames=len(per_frame),
         detections=sum(len(d) for d in per_frame.values()),
@@ -88,6 +150,8 @@ def run_detect(
         masks_dir=masks_dir,
         overlay_path=out / "overlay.mp4" if overlay else None,
         per_frame=per_frame,
+        coco_path=coco_path,
+        classes_dir=classes_dir,
     )
 
 

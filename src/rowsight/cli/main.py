@@ -15,6 +15,7 @@ from typing import Annotated
 import typer
 
 from rowsight.cli.progress import progress_bar
+from rowsight.cli.train import train_app
 
 app = typer.Typer(
     name="rowsight",
@@ -30,6 +31,7 @@ eval_app = typer.Typer(help="Score results against ground truth.", no_args_is_he
 app.add_typer(eval_app, name="eval")
 ledger_app = typer.Typer(help="Inspect and export the treatment ledger.", no_args_is_help=True)
 app.add_typer(ledger_app, name="ledger")
+app.add_typer(train_app, name="train")
 
 _STATE = {"debug": False}
 
@@ -111,23 +113,49 @@ def simulate_topdown(
     _echo(summary)
 
 
+#: Command-line flags of detector options (for one-line refusals naming the flag).
+DETECTOR_FLAGS = {"model": "--model", "names": "--names", "crop": "--crop", "threads": "--threads",
+                  "return_masks": "--masks"}
+
+
 @app.command("detect")
 def detect(
     source: Annotated[Path, typer.Argument(help="Video file, image folder or MOTChallenge sequence folder.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder.")],
-    masks: Annotated[bool, typer.Option("--masks", help="Write masks/<image stem>.png (255 = vegetation).")] = False,
+    detector: Annotated[str, typer.Option(help="Detector: vegetation (default), crops (vegetation + crop size "
+                                               "prior) or onnx (a YOLO model, --model).")] = "vegetation",
+    model: Annotated[Path | None, typer.Option(help="YOLO ONNX model (v5/v8/11, detection or segmentation) for "
+                                                    "--detector onnx (default: the shipped model).")] = None,
+    names: Annotated[Path | None, typer.Option(help="Class names of the model (one per line, or a YAML/JSON list "
+                                                    "or data.yaml), overriding its metadata.")] = None,
+    crop: Annotated[str | None, typer.Option(help="The crop's class name in the model: plants become crop "
+                                                  "(class 0) or weed (class 1, every other class); with --masks "
+                                                  "also writes classes/<image stem>.png.")] = None,
+    masks: Annotated[bool, typer.Option("--masks", help="Write masks/<image stem>.png (255 = vegetation) and ask the "
+                                                        "detector for instance masks.")] = False,
     overlay: Annotated[bool, typer.Option("--overlay", help="Write overlay.mp4 with the detections.")] = False,
-    config: Annotated[Path | None, typer.Option(help="YAML with VegetationDetectorConfig keys.")] = None,
+    config: Annotated[Path | None, typer.Option(help="YAML with the detector's keys (the layout of "
+                                                     "configs/default.yaml, or a bare mapping).")] = None,
+    threads: Annotated[int | None, typer.Option(help="Inference threads of the onnx detector (default 1).")] = None,
 ) -> None:
-    """Detect plants; write det.txt (MOTChallenge detections), optional masks and overlay."""
-    from rowsight.apps.detect import run_detect
-    from rowsight.apps.settings import load_detector
+    """Detect plants; write det.txt (MOTChallenge), detections.json (COCO), optional masks, classes and overlay.
 
-    detector = load_detector(config)
+    Example: rowsight detect IMAGES --out out --detector onnx --model yolov8n-seg.onnx --crop carrot --masks
+    """
+    from rowsight.apps.common import build_detector, check_detector_name, detector_fields
+    from rowsight.apps.detect import run_detect
+
+    check_detector_name(detector)
+    given = {"model": model, "names": names, "crop": crop, "threads": threads}
+    options = {k: str(v) if isinstance(v, Path) else v for k, v in given.items() if v is not None}
+    if masks and "return_masks" in detector_fields(detector):
+        options["return_masks"] = True
+    det = build_detector(detector, None, config, options=options, flags=DETECTOR_FLAGS)
     with progress_bar("detecting") as progress:
-        res = run_detect(source, out, detector=detector, write_masks=masks, overlay=overlay, progress=progress)
+        res = run_detect(source, out, detector=det, write_masks=masks, overlay=overlay, progress=progress,
+                         class_maps=crop is not None and masks)
     skipped = ", ".join(f"{k}: {v}" for k, v in res.skipped.items() if v)
-    _echo(f"{res.frames} frames, {res.detections} detections → {res.det_path}"
+    _echo(f"{res.frames} frames, {res.detections} detections → {res.det_path}, {res.coco_path}"
           + (f" (skipped {skipped})" if skipped else ""))
 
 
@@ -144,7 +172,10 @@ def track(
     camera: Annotated[Path | None, typer.Option(help="Calibration YAML (OpenCV or ROS) with T_robot_camera.")] = None,
     no_images: Annotated[bool, typer.Option("--no-images", help="Ignore images: track on detections alone.")] = False,
     detector: Annotated[str, typer.Option(help="Detector when there is no detection file: crops (vegetation "
-                                               "+ crop size prior, default) or vegetation (every plant).")] = "crops",
+                                               "+ crop size prior, default), vegetation (every plant) or onnx "
+                                               "(a YOLO model, --model).")] = "crops",
+    model: Annotated[Path | None, typer.Option(help="YOLO ONNX model for --detector onnx (default: the shipped "
+                                                    "model).")] = None,
     config: Annotated[Path | None, typer.Option(help="YAML in the layout of configs/default.yaml (tracker and "
                                                      "detector keys to change).")] = None,
     assume_camera: Annotated[str | None, typer.Option(help="HEIGHT_M,FOCAL_PX of a downward camera to assume "
@@ -152,13 +183,14 @@ def track(
                                                            "rig is assumed, with a warning).")] = None,
 ) -> None:
     """Give every plant one id; write frame,id,left,top,width,height,score,-1,visibility,-1 rows."""
-    from rowsight.apps.common import check_detector_name
+    from rowsight.apps.common import check_detector_name, detector_choice
     from rowsight.apps.track import run_track
 
     check_detector_name(detector)
+    det = detector_choice(detector, config, {"model": str(model)} if model is not None else {}, DETECTOR_FLAGS)
     with progress_bar("tracking") as progress:
         res = run_track(source, out, tracker=tracker, detections=detections, odometry=odometry, camera=camera,
-                        use_images=not no_images, detector=detector, progress=progress, config=config,
+                        use_images=not no_images, detector=det, progress=progress, config=config,
                         assume_camera=assume_camera, warn=_warn)
     mode = "images + detections" if res.used_images else "detections only"
     _echo(f"{res.frames} frames ({mode}), {res.ids} plant ids, {res.rows} rows → {res.out_path}")
@@ -212,7 +244,9 @@ def spray(
                                                            "sequence has no calibration: without a calibration "
                                                            "or this, spray refuses to run.")] = None,
     detector: Annotated[str | None, typer.Option(help="Detector when there is no detection file "
-                                                      "(default: crops).")] = None,
+                                                      "(default: crops; onnx: a YOLO model, --model).")] = None,
+    model: Annotated[Path | None, typer.Option(help="YOLO ONNX model for --detector onnx (default: the shipped "
+                                                    "model).")] = None,
     config: Annotated[Path | None, typer.Option(help="YAML in the layout of configs/default.yaml (tracker and "
                                                      "detector keys to change).")] = None,
     commit_frames: Annotated[int, typer.Option(help="At most this many frames per ledger commit (a valve "
@@ -220,17 +254,18 @@ def spray(
 ) -> None:
     """Treat every plant exactly once; record into the ledger; resume after a crash with the same command."""
     from rowsight.act.session import CommitGrouping
-    from rowsight.apps.common import check_detector_name
+    from rowsight.apps.common import check_detector_name, detector_choice
     from rowsight.apps.spray import driver_options, run_spray
 
     check_detector_name(detector)
+    det = detector_choice(detector, config, {"model": str(model)} if model is not None else {}, DETECTOR_FLAGS)
     opts = driver_options(driver, driver_option or [], port)
     grouping = CommitGrouping(max_frames=commit_frames)
     with progress_bar("spraying") as progress:
         res = run_spray(source, ledger, out, tracker=tracker, nozzles=nozzles, run_name=run, field_name=field,
                         detections=detections, odometry=odometry, camera=camera, use_images=not no_images,
                         driver=driver, driver_options=opts, progress=progress, assume_camera=assume_camera,
-                        detector=detector, config=config, grouping=grouping, warn=_warn)
+                        detector=det, config=config, grouping=grouping, warn=_warn)
     _echo(res.summary())
 
 

@@ -24,12 +24,28 @@ detector:
       merge_distance_frac: 0.05
       merge_max_distance_px: null
       merge_area_ratio: 0.1
+      split_touching: false
+      split_neck_ratio: 0.3
+      split_min_peak_frac: 1.0
+      split_min_peak_px: 4.0
+      split_min_distance_frac: 1.0
       scale: 0.5
       box_threshold: otsu
       return_masks: false
     min_crop_diameter_m: 0.03
     relative_min: 0.55
     max_crop_diameter_m: null
+  onnx:
+    model: null
+    names: null
+    input_size: null
+    conf_threshold: null
+    iou_threshold: null
+    max_detections: 300
+    threads: 1
+    crop: null
+    return_masks: false
+    agnostic_nms: null
   vegetation:
     index: exg_rgb
     threshold_method: min_error
@@ -50,6 +66,11 @@ detector:
     merge_distance_frac: 0.05
     merge_max_distance_px: null
     merge_area_ratio: 0.1
+    split_touching: false
+    split_neck_ratio: 0.3
+    split_min_peak_frac: 1.0
+    split_min_peak_px: 4.0
+    split_min_distance_frac: 1.0
     scale: 0.5
     box_threshold: otsu
     return_masks: false

@@ -24,6 +24,8 @@ class Tracks:
             box was predicted (no detection matched this frame).
         xy_field_m: ``(N, 2)`` float64 plant positions in the field frame, NaN when the tracker has none.
         data: per-row extras, each of length N (e.g. ``"radius_m"``, ``"age_frames"``).
+        class_ids: ``(N,)`` int64 class of each plant, in the detector's ids (0 = crop/plant by convention,
+            1 = weed; zeros when the tracker is given none): the class of the plant's latest matched detection.
     """
 
     ids: NDArray[np.int64]
@@ -32,6 +34,7 @@ class Tracks:
     det_index: NDArray[np.int64] | None = None
     xy_field_m: NDArray[np.float64] | None = None
     data: Mapping[str, NDArray[Any]] = field(default_factory=dict)
+    class_ids: NDArray[np.int64] | None = None
 
     def __post_init__(self) -> None:
         ids = np.array(self.ids, dtype=np.int64).reshape(-1)
@@ -50,7 +53,9 @@ class Tracks:
                else np.array(self.det_index, dtype=np.int64).reshape(-1))
         xy = (np.full((n, 2), np.nan) if self.xy_field_m is None
               else np.array(self.xy_field_m, dtype=np.float64).reshape(-1, 2))
-        for name, arr in (("scores", scores), ("det_index", det), ("xy_field_m", xy)):
+        cls = (np.zeros(n, dtype=np.int64) if self.class_ids is None
+               else np.array(self.class_ids, dtype=np.int64).reshape(-1))
+        for name, arr in (("scores", scores), ("det_index", det), ("xy_field_m", xy), ("class_ids", cls)):
             if len(arr) != n:
                 raise InputError(None, f"Tracks.{name} of length {n}", f"length {len(arr)}")
         if n and det.min() < -1:
@@ -63,7 +68,7 @@ class Tracks:
                 raise InputError(None, f"Tracks.data[{key!r}] of length {n}", f"shape {arr.shape}")
             arr.flags.writeable = False
             data[key] = arr
-        for arr in (ids, xyxy, scores, det, xy):
+        for arr in (ids, xyxy, scores, det, xy, cls):
             arr.flags.writeable = False
         set_ = object.__setattr__
         set_(self, "ids", ids)
@@ -72,6 +77,7 @@ class Tracks:
         set_(self, "det_index", det)
         set_(self, "xy_field_m", xy)
         set_(self, "data", data)
+        set_(self, "class_ids", cls)
 
     @classmethod
     def empty(cls) -> Tracks:
@@ -85,7 +91,7 @@ class Tracks:
             index = np.array([int(index)])
         return Tracks(
             self.ids[index], self.xyxy[index], self.scores[index], self.det_index[index],
-            self.xy_field_m[index], {k: v[index] for k, v in self.data.items()},
+            self.xy_field_m[index], {k: v[index] for k, v in self.data.items()}, self.class_ids[index],
         )
 
     def __repr__(self) -> str:

@@ -36,6 +36,18 @@ looks the minimum-error region's box reaches mean IoU 0.90 with its plant, the O
 Merging is conservative (fragments at most a tenth of the plant,
 touching or within 5 % of its size) because in dense weedy rows the nearest fragment is often another
 plant.
+
+**Touching plants** (``split_touching``, off by default): after merging, a blob made of round parts joined
+by narrow necks can be split into one plant per part (:mod:`rowsight.vision.instances`: distance
+transform, peaks, marker-controlled watershed, neck test). Its parameters were tuned on CWFID split A
+only (neck ratio 0.3, minimum depth 1.0 × the frame's reference depth, peak distance 1.0 ×; grid over
+neck 0.2–0.7, depth 0.6–1.5, distance 0.5–3). Plant F1 at box IoU 0.5 on the held-out split B: 0.469
+against 0.460 without the split (precision 0.446 / 0.449, recall 0.494 / 0.472: 4 more plants found, 6
+more false boxes); tuned on B instead (depth 0.8), split A gains 0.469 against 0.466. The gains are a
+handful of plants of ~170 per half; CWFID's leafy weeds and feathery carrots fall apart into leaves as
+soon as the limits are loosened (F1 0.21 on all 40 images at neck 0.7, depth 0.4); and on the seeded
+simulator runs of ``tests/golden`` the split adds an identity switch and a double spray
+(``lettucetrack``, ``stop-and-go/seed2/look32``) while the scores rise a little. So it stays off.
 """
 
 from __future__ import annotations
@@ -56,9 +68,11 @@ from rowsight.core.detections import Detections
 from rowsight.core.errors import ConfigError, InputError
 from rowsight.core.frame import Frame
 from rowsight.detect.base import DETECTORS
-from rowsight.vision.fragments import MergeParams, merge_fragments
+from rowsight.vision.fragments import MergeParams, box_gaps, merge_fragments
 from rowsight.vision.indices import check_image, index_spec, index_u8
+from rowsight.vision.instances import component_depths, distance_to_soil, instance_parents, split_touching
 from rowsight.vision.morphology import (
+    Components,
     close_mask,
     connected_components,
     open_mask,
@@ -117,12 +131,111 @@ class VegetationDetectorConfig:
     merge_distance_frac: float = bounded(0.05, ge=0.0, le=10.0)
     merge_max_distance_px: float | None = bounded(None, ge=0.0, le=1e6, unit="px")
     merge_area_ratio: float = bounded(0.1, gt=0.0, le=1.0)
+    split_touching: bool = False
+    split_neck_ratio: float = bounded(0.3, ge=0.0, le=1.0)
+    split_min_peak_frac: float = bounded(1.0, ge=0.0, le=10.0)
+    split_min_peak_px: float = bounded(4.0, ge=0.0, le=1e4, unit="px")
+    split_min_distance_frac: float = bounded(1.0, ge=0.0, le=100.0)
     scale: float = bounded(0.5, ge=0.01, le=1.0)
     box_threshold: BoxThreshold = "otsu"
     return_masks: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self)
+
+
+def _check_ranges(cfg: VegetationDetectorConfig, spec: Any) -> None:
+    """The constructor's checks beyond the declared bounds: index-dependent ranges, names, relations.
+
+    Raises:
+        ConfigError: A value is out of range or an unknown name.
+    """
+    for name, value in (("fixed_threshold", cfg.fixed_threshold), ("index_floor", cfg.index_floor)):
+        if value is not None and not (spec.lo <= value <= spec.hi):
+            raise ConfigError(f"VegetationDetector.{name}: expected a value of the {cfg.index!r} index, in "
+                              f"[{spec.lo:g}, {spec.hi:g}], got {value!r}")
+    if not isinstance(cfg.threshold_method, str) or cfg.threshold_method not in THRESHOLD_METHODS:
+        raise ConfigError(
+            f"unknown threshold_method {cfg.threshold_method!r}; known: {', '.join(THRESHOLD_METHODS)}"
+        )
+    if not (0.0 < cfg.scale <= 1.0):
+        raise ConfigError(f"scale must be in (0, 1], got {cfg.scale!r}")
+    if cfg.blur_sigma_px < 0 or cfg.speck_area_px < 0 or cfg.min_area_px < 0:
+        raise ConfigError("blur_sigma_px, speck_area_px and min_area_px must be >= 0")
+    if cfg.max_area_px is not None and cfg.max_area_px < cfg.min_area_px:
+        raise ConfigError(f"max_area_px ({cfg.max_area_px}) must be >= min_area_px ({cfg.min_area_px})")
+    if cfg.open_kernel_px < 0 or cfg.close_kernel_px < 0:
+        raise ConfigError("open_kernel_px and close_kernel_px must be >= 0")
+    lux = cfg.illuminance_lux
+    if lux is not None and not (math.isfinite(lux) and lux >= 0):
+        raise ConfigError(f"illuminance_lux must be >= 0 or None, got {lux!r}")
+
+
+def _scores(comps: Components, idx: NDArray[np.int64], groups: NDArray[np.int64], k: int, g: NDArray[np.uint8],
+            veg: NDArray[np.bool_], level: float) -> NDArray[np.float64]:
+    """``(k,)`` plant scores ``m / (m + m_ref)`` from the greenness *g* above *level* (see the module docstring)."""
+    # mean greenness per plant, sampled on every other row and column (a statistic; 4× cheaper;
+    # a plant with no sampled pixel scores 0)
+    lab_sub = comps.labels[::2, ::2].ravel()
+    lab_sum = np.bincount(lab_sub, weights=g[::2, ::2].ravel(), minlength=len(comps) + 1)[1:]
+    lab_cnt = np.bincount(lab_sub, minlength=len(comps) + 1)[1:]
+    cnt = np.bincount(groups, weights=lab_cnt[idx], minlength=k)
+    g_mean = np.bincount(groups, weights=lab_sum[idx], minlength=k) / np.maximum(cnt, 1.0)
+    ref = max(cv2.mean(g, mask=veg.view(np.uint8))[0] - level, 1.0)
+    margin = np.where(cnt > 0, np.maximum(g_mean - level, 0.0), 0.0)
+    return margin / (margin + ref)
+
+
+def weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
+    """The *weights*-weighted median of *values* ``(N,)``: the smallest value at or below which half the
+    weight lies (0.0 for no values or no weight)."""
+    if len(values) == 0 or float(np.sum(weights)) <= 0:
+        return 0.0
+    order = np.argsort(values, kind="stable")
+    cum = np.cumsum(weights[order])
+    return float(values[order][int(np.searchsorted(cum, 0.5 * cum[-1]))])
+
+
+def regroup(
+    inst: Components, parents: NDArray[np.int64], old_groups: NDArray[np.int64], sel: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """Plant numbers ``0 … K−1`` of the instances *sel* of *inst* after a split.
+
+    A plant is split when its largest component (its *anchor*) was: each part of the anchor becomes a
+    plant, and the plant's other instances (merged fragments) join the anchor part nearest to them
+    (smallest box gap, then centroid distance). Plants whose anchor was not split keep all their instances.
+
+    Args:
+        inst: The instances (:func:`rowsight.vision.instances.split_touching`).
+        parents: ``(N,)`` component index of each selected instance.
+        old_groups: ``(N,)`` plant number (from fragment merging, ``0 … K−1``) of each one's component.
+        sel: ``(N,)`` indices of the selected instances in *inst*.
+
+    Returns:
+        ``(N,)`` int64 plant numbers, in order of the old plant numbers (a split plant's parts after the
+        old plants, in part order).
+    """
+    comp_area = np.bincount(parents, weights=inst.areas_px[sel])
+    order = np.lexsort((parents, -comp_area[parents], old_groups))  # by plant, largest component first
+    plants, first = np.unique(old_groups[order], return_index=True)
+    anchor = np.full(int(old_groups.max()) + 1, -1, dtype=np.int64)
+    anchor[plants] = parents[order[first]]
+    nparts = np.bincount(parents)
+    new = old_groups.copy()
+    nxt = len(anchor)
+    for g in np.flatnonzero((anchor >= 0) & (nparts[np.maximum(anchor, 0)] >= 2)).tolist():
+        members = np.flatnonzero(old_groups == g)
+        parts = members[parents[members] == anchor[g]]
+        new[parts[1:]] = np.arange(nxt, nxt + len(parts) - 1)
+        nxt += len(parts) - 1
+        others = members[parents[members] != anchor[g]]
+        if len(others):
+            gap = box_gaps(inst.xyxy[sel[others]], inst.xyxy[sel[parts]])
+            d = inst.centroids[sel[others], None, :] - inst.centroids[None, sel[parts], :]
+            cd = np.where(gap <= gap.min(axis=1, keepdims=True), np.hypot(d[..., 0], d[..., 1]), np.inf)
+            new[others] = new[parts[np.argmin(cd, axis=1)]]
+    _, dense = np.unique(new, return_inverse=True)
+    return dense.astype(np.int64)
 
 
 def is_grey(image: NDArray[np.uint8]) -> bool:
@@ -188,6 +301,27 @@ class VegetationDetector:
         merge_max_distance_px: Cap on that gap in full-res px (``None``: no cap).
         merge_area_ratio: The smaller fragment may have at most this fraction of the larger one's area,
             in ``(0, 1]``. Lowering it keeps similar-sized neighbours apart.
+        split_touching: After merging, split plants whose canopies touch (one connected region shaped like
+            two or more discs joined by narrow necks) into one detection each
+            (:func:`rowsight.vision.instances.split_touching`; see "Touching plants" below). Off by
+            default (see there why).
+        split_neck_ratio: In ``[0, 1]``: two parts are separate plants only where the region's width at
+            the neck between them is at most this fraction of the thinner part's width (distance-transform
+            saddle over peak, at working resolution). Lowering it splits only at narrower necks (0 never
+            splits); raising it also cuts broad waists, lobed leaves and elongated plants. After the mask
+            cleanup (blur, threshold, closing) two round plants that just touch measure about 0.3 and
+            canopies that overlap by a few percent of their width 0.35–0.45, so the default 0.3 (tuned
+            on CWFID split A) splits only plants that barely touch.
+        split_min_peak_frac: A part needs an inscribed radius (depth) of at least this fraction of the
+            frame's reference depth to become a plant of its own (default 1.0, tuned on CWFID split A: as
+            deep as the plants holding half the frame's vegetation; an unequal pair then stays whole).
+            Raising it keeps smaller plants leaning on bigger ones (and lobes) attached; lowering it splits
+            off smaller ones (and, on leafy weeds, single leaves).
+        split_min_peak_px: Absolute floor on that depth in full-resolution px (pixel noise, thin leaves).
+            Raising it keeps small touching plants whole whatever the frame's reference.
+        split_min_distance_frac: Two plant centres must be at least this many reference depths apart
+            (Chebyshev distance; at least 1 working px). Raising it keeps close peaks as one plant;
+            lowering it lets more peak pairs be tested for a neck (CWFID split A: 0.5–1.5 all alike).
         scale: Working resolution as a fraction of the frame's, in ``(0, 1]``. Lower is faster (about
             ``scale²``) and coarser; 0.5 loses almost no accuracy on 1 Mpx images.
         box_threshold: Which pixels of a plant span its box. ``"mask"``: every pixel of its region.
@@ -196,6 +330,16 @@ class VegetationDetector:
             out the pale halo of mixed leaf-edge and shadow pixels that threshold admits (tighter boxes;
             the region, its area and its mask are unchanged). A region with no such pixel keeps its box.
         return_masks: Attach ``(N, H, W)`` instance masks (full resolution) to the detections.
+
+    **Touching plants** (``split_touching``): the split runs on the cleaned working-resolution mask after
+    fragment merging. Sizes are relative to the frame's *reference depth*: the area-weighted median, over
+    the merged plants, of each plant's largest inscribed radius (its distance-transform peak) — the depth
+    of the plants holding half the vegetation area. Depth, unlike area, is not inflated when plants
+    touch, and a relative size follows the crop as it grows and needs no camera (the detector has none).
+    A plant whose largest region splits becomes one plant per part; its other merged fragments join the
+    part nearest to them (box gap, then centroid distance). At ``scale < 1`` the full-resolution box
+    refinement may move a part's edge at the cut by up to ``ceil(1 / scale) + 1`` px into its neighbour.
+    Off by default: see the module docstring for the measurement.
 
     Raises:
         ConfigError: A parameter is out of range or an unknown name (index, threshold method).
@@ -222,36 +366,25 @@ class VegetationDetector:
         merge_distance_frac: float = 0.05,
         merge_max_distance_px: float | None = None,
         merge_area_ratio: float = 0.1,
+        split_touching: bool = False,
+        split_neck_ratio: float = 0.3,
+        split_min_peak_frac: float = 1.0,
+        split_min_peak_px: float = 4.0,
+        split_min_distance_frac: float = 1.0,
         scale: float = 0.5,
         box_threshold: BoxThreshold = "otsu",
         return_masks: bool = False,
     ) -> None:
         self.spec = index_spec(index)
         # the declared bounds (finite numbers, kernel and blur sizes that cannot hang a frame)
-        VegetationDetectorConfig(
+        cfg = VegetationDetectorConfig(
             index, threshold_method, fixed_threshold, index_floor, blur_sigma_px, hsv_h_range, hsv_s_range,
             hsv_v_range, hsv_s_min_coeffs, hsv_v_min_coeffs, illuminance_lux, speck_area_px, open_kernel_px,
             close_kernel_px, min_area_px, max_area_px, merge_distance_frac, merge_max_distance_px,
-            merge_area_ratio, scale, box_threshold, return_masks,
+            merge_area_ratio, split_touching, split_neck_ratio, split_min_peak_frac, split_min_peak_px,
+            split_min_distance_frac, scale, box_threshold, return_masks,
         )
-        for name, value in (("fixed_threshold", fixed_threshold), ("index_floor", index_floor)):
-            if value is not None and not (self.spec.lo <= value <= self.spec.hi):
-                raise ConfigError(f"VegetationDetector.{name}: expected a value of the {index!r} index, in "
-                                  f"[{self.spec.lo:g}, {self.spec.hi:g}], got {value!r}")
-        if not isinstance(threshold_method, str) or threshold_method not in THRESHOLD_METHODS:
-            raise ConfigError(
-                f"unknown threshold_method {threshold_method!r}; known: {', '.join(THRESHOLD_METHODS)}"
-            )
-        if not (0.0 < scale <= 1.0):
-            raise ConfigError(f"scale must be in (0, 1], got {scale!r}")
-        if blur_sigma_px < 0 or speck_area_px < 0 or min_area_px < 0:
-            raise ConfigError("blur_sigma_px, speck_area_px and min_area_px must be >= 0")
-        if max_area_px is not None and max_area_px < min_area_px:
-            raise ConfigError(f"max_area_px ({max_area_px}) must be >= min_area_px ({min_area_px})")
-        if open_kernel_px < 0 or close_kernel_px < 0:
-            raise ConfigError("open_kernel_px and close_kernel_px must be >= 0")
-        if illuminance_lux is not None and not (math.isfinite(illuminance_lux) and illuminance_lux >= 0):
-            raise ConfigError(f"illuminance_lux must be >= 0 or None, got {illuminance_lux!r}")
+        _check_ranges(cfg, self.spec)
         try:
             self.hsv_base = HsvRange(*hsv_h_range, *hsv_s_range, *hsv_v_range)
             self.hsv_range = illuminance_hsv_range(
@@ -280,6 +413,11 @@ class VegetationDetector:
             raise ConfigError(f"box_threshold must be 'mask' or 'otsu', got {box_threshold!r}")
         self.box_threshold = box_threshold
         self.return_masks = bool(return_masks)
+        self.split_touching = bool(split_touching)
+        self.split_neck_ratio = float(split_neck_ratio)
+        self.split_min_peak_frac = float(split_min_peak_frac)
+        self.split_min_peak_px = float(split_min_peak_px)
+        self.split_min_distance_frac = float(split_min_distance_frac)
         self._warned_grey = False
 
     # ------------------------------------------------------------------------------------ internals
@@ -459,6 +597,31 @@ class VegetationDetector:
                 out[k] = (sl[1].start, sl[0].start, sl[1].stop, sl[0].stop)
         return out
 
+    def _split(
+        self, m: NDArray[np.bool_], comps: Components, idx: NDArray[np.int64], groups: NDArray[np.int64]
+    ) -> tuple[Components, NDArray[np.int64], NDArray[np.int64]]:
+        """Touching plants split (``split_touching``): the instances of cleaned mask *m*, the indices of those
+        kept (from the kept components *idx*) and their plant numbers (from the merge's *groups*)."""
+        dist = distance_to_soil(m)
+        depth = np.zeros(int(groups.max()) + 1)
+        np.maximum.at(depth, groups, component_depths(dist, comps)[idx])
+        ref = weighted_median(depth, np.bincount(groups, weights=comps.areas_px[idx], minlength=len(depth)))
+        inst = split_touching(
+            m,
+            min_distance_px=max(1.0, self.split_min_distance_frac * ref),
+            min_peak_px=max(self.split_min_peak_px * self.scale, self.split_min_peak_frac * ref),
+            neck_ratio=self.split_neck_ratio,
+            components=comps,
+            distance=dist,
+        )
+        if len(inst) == len(comps):
+            return comps, idx, groups
+        parent = instance_parents(inst, comps)
+        group_of = np.full(len(comps), -1, dtype=np.int64)
+        group_of[idx] = groups
+        new_idx = np.flatnonzero(group_of[parent] >= 0)
+        return inst, new_idx, regroup(inst, parent[new_idx], group_of[parent[new_idx]], new_idx)
+
     def _plants(
         self,
         veg: NDArray[np.bool_],
@@ -482,21 +645,11 @@ class VegetationDetector:
             return self._empty(h, w)
         idx = np.flatnonzero(keep)
         groups = merge_fragments(comps.xyxy[idx], comps.areas_px[idx], self.merge)
+        if self.split_touching:
+            comps, idx, groups = self._split(m, comps, idx, groups)
         k = int(groups.max()) + 1
         area_s = np.bincount(groups, weights=comps.areas_px[idx], minlength=k)
-        if g is None:
-            scores = np.ones(k)
-        else:
-            # mean greenness per plant, sampled on every other row and column (a statistic; 4× cheaper;
-            # a plant with no sampled pixel scores 0)
-            lab_sub = comps.labels[::2, ::2].ravel()
-            lab_sum = np.bincount(lab_sub, weights=g[::2, ::2].ravel(), minlength=len(comps) + 1)[1:]
-            lab_cnt = np.bincount(lab_sub, minlength=len(comps) + 1)[1:]
-            cnt = np.bincount(groups, weights=lab_cnt[idx], minlength=k)
-            g_mean = np.bincount(groups, weights=lab_sum[idx], minlength=k) / np.maximum(cnt, 1.0)
-            ref = max(cv2.mean(g, mask=veg.view(np.uint8))[0] - level, 1.0)
-            margin = np.where(cnt > 0, np.maximum(g_mean - level, 0.0), 0.0)
-            scores = margin / (margin + ref)
+        scores = np.ones(k) if g is None else _scores(comps, idx, groups, k, g, veg, level)
         # boxes and centroids back to full resolution
         sx, sy = w / ws, h / hs
         boxes = np.empty((k, 4))

@@ -520,6 +520,7 @@ class LettuceTracker:
             scores=detections.scores[out_det],
             det_index=out_det,
             data={"lane": lanes[out_det]},
+            class_ids=detections.class_ids[out_det],  # reported plants are matched this frame
         )
         self._max_prev = int(self._ids[report].max()) if len(report) else self._max_prev
 

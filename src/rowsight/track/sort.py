@@ -124,6 +124,7 @@ class SortTracker:
             xyxy=kf.boxes(out),
             scores=detections.scores[det_of_track[out]],
             det_index=det_of_track[out],
+            class_ids=detections.class_ids[det_of_track[out]],  # reported tracks are matched this frame
         )
 
         alive = self._time_since_update <= self.max_age

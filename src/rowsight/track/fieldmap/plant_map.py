@@ -28,6 +28,7 @@ class PlantMap:
         in_view: frames the plant was predicted well inside the image while the pose was trusted.
         misses: consecutive in-view frames without a match.
         first_frame, last_frame: frame numbers of the first and latest match.
+        class_id: int64 class of the latest matched detection (what a filled-in box reports).
         alive: False for deleted tentative rows.
     """
 
@@ -44,6 +45,7 @@ class PlantMap:
         "filled": ((), np.int64, 0),
         "first_frame": ((), np.int64, 0),
         "last_frame": ((), np.int64, 0),
+        "class_id": ((), np.int64, 0),
         "alive": ((), bool, True),
     }
 
@@ -66,6 +68,7 @@ class PlantMap:
     filled: NDArray[np.int64]
     first_frame: NDArray[np.int64]
     last_frame: NDArray[np.int64]
+    class_id: NDArray[np.int64]
     alive: NDArray[np.bool_]
 
     def _grow(self) -> None:

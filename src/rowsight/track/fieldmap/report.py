@@ -36,7 +36,8 @@ def report_tracks(m: PlantMap, cfg: ReportConfig, v: FrameView, det_to_row: NDAr
     in by ``border_blend``. A confirmed plant the detector missed is filled in with its predicted box when
     it is well inside the image and usually detected. Every box is clipped to the image (the visible part);
     plants whose predicted box is less than ``min_visibility`` inside the image are not reported. The
-    ``visibility`` data column holds that fraction.
+    ``visibility`` data column holds that fraction. A plant's class (``Tracks.class_ids``) is that of its latest
+    matched detection, recorded here in the map for every row matched this frame (a filled-in box keeps it).
 
     Args:
         m: The plant map.
@@ -52,6 +53,7 @@ def report_tracks(m: PlantMap, cfg: ReportConfig, v: FrameView, det_to_row: NDAr
     W, H = v.width_px, v.height_px
     di = np.flatnonzero(det_to_row >= 0)
     rows = det_to_row[di]
+    m.class_id[rows] = detections.class_ids[di]
     keep = m.ids[rows] >= 0
     d_arr, r_arr = di[keep].astype(np.int64), rows[keep].astype(np.int64)
     if cfg.fill_missing and pose_ok and len(cand):
@@ -92,4 +94,5 @@ def report_tracks(m: PlantMap, cfg: ReportConfig, v: FrameView, det_to_row: NDAr
         xy_field_m=m.xy_field_m[r_arr][sel],
         data={"radius_m": radius[sel], "hits": m.hits[r_arr][sel], "filled": (~use_det)[sel],
               "visibility": vis[sel]},
+        class_ids=m.class_id[r_arr][sel],
     )

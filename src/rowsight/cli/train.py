@@ -1,0 +1,43 @@
+"""``rowsight train``: train the models rowsight ships (PyTorch: the ``train`` extra)."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+train_app = typer.Typer(help="Train the models rowsight ships (needs the train extra: PyTorch).",
+                        no_args_is_help=True)
+
+
+@train_app.command("detector")
+def detector(
+    out: Annotated[Path, typer.Option("--out", help="The .onnx model to write (YOLOv8 layout).")],
+    cwfid: Annotated[Path | None, typer.Option(help="CWFID folder (images/, masks/, annotations/).")] = None,
+    skopje: Annotated[Path | None, typer.Option(help="Skopje carrot folder (images/, labels/).")] = None,
+    sim_images: Annotated[int, typer.Option(help="Simulator images, one per random look.")] = 120,
+    sim_seed: Annotated[int, typer.Option(help="First simulator look seed.")] = 1000,
+    folds: Annotated[int, typer.Option(help="Cross-validation folds of the real sets (round robin by name).")] = 2,
+    hold_out_fold: Annotated[int, typer.Option(help="The fold left out of training; -1: none (train on all).")] = 0,
+    iterations: Annotated[int, typer.Option(help="Optimiser steps.")] = 1500,
+    batch: Annotated[int, typer.Option(help="Crops per step.")] = 16,
+    crop_px: Annotated[int, typer.Option(help="Training crop side (multiple of 32).")] = 256,
+    input_px: Annotated[int, typer.Option(help="Exported model's input side (multiple of 32).")] = 640,
+    width: Annotated[int, typer.Option(help="Network width (channels of the first stage).")] = 32,
+    seed: Annotated[int, typer.Option(help="Seed of initialisation, sampling and augmentation.")] = 0,
+    threads: Annotated[int, typer.Option(help="PyTorch CPU threads.")] = 2,
+) -> None:
+    """Train the plant detector on the simulator (and CWFID / Skopje when given); write an ONNX model."""
+    from rowsight.cli.progress import progress_bar
+    from rowsight.train.command import DetectorTraining, train_detector, training_config
+
+    cfg = training_config(iterations, batch, crop_px, seed, threads, width, input_px)
+    job = DetectorTraining(out, sim_images, sim_seed, cwfid, skopje, folds,
+                           None if hold_out_fold < 0 else hold_out_fold, input_px, cfg)
+    command = "rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    with progress_bar("training") as progress:
+        path = train_detector(job, command, lambda i, n, _loss: progress(i, n))
+    typer.echo(f"wrote {path}")
