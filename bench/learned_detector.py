@@ -37,8 +37,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit
 from rowsight.core.detections import Detections
 from rowsight.core.frame import Frame
-from rowsight.eval.segmentation import match_plants, read_cwfid, vegetation_boxes
-from rowsight.train.data import skopje_names
+from rowsight.eval.segmentation import PlantMetrics, match_plants, read_cwfid, vegetation_boxes
+from rowsight.train.data import fold_of, skopje_names
 
 CROP = "carrot"
 
@@ -47,9 +47,7 @@ CROP = "carrot"
 class Tally:
     """Counts pooled over images."""
 
-    tp: int = 0
-    fp: int = 0
-    fn: int = 0
+    plants: PlantMetrics | None = None
     cls_ok: int = 0
     cls_n: int = 0
     inter: dict[int, int] = field(default_factory=lambda: {1: 0, 2: 0})
@@ -59,9 +57,7 @@ class Tally:
     def add_plants(self, det: Detections, gt_xyxy: np.ndarray, gt_crop: np.ndarray, crop_pred: np.ndarray | None
                    ) -> None:
         m, rows, cols = match_plants(det.xyxy, gt_xyxy, 0.5)
-        self.tp += m.tp
-        self.fp += m.fp
-        self.fn += m.fn
+        self.plants = m if self.plants is None else self.plants + m
         if crop_pred is not None:
             self.cls_ok += int((crop_pred[rows] == gt_crop[cols]).sum())
             self.cls_n += len(rows)
@@ -74,12 +70,20 @@ class Tally:
             self.union[c] += int((p | t).sum())
         self.images += 1
 
+    def pool(self, other: Tally) -> None:
+        """Add *other*'s counts to these."""
+        if other.plants is not None:
+            self.plants = other.plants if self.plants is None else self.plants + other.plants
+        self.cls_ok, self.cls_n, self.images = self.cls_ok + other.cls_ok, self.cls_n + other.cls_n, \
+            self.images + other.images
+        for c in (1, 2):
+            self.inter[c] += other.inter[c]
+            self.union[c] += other.union[c]
+
     def summary(self) -> dict[str, float]:
         out: dict[str, float] = {"images": self.images}
-        if self.tp + self.fp + self.fn:
-            p = self.tp / max(self.tp + self.fp, 1)
-            r = self.tp / max(self.tp + self.fn, 1)
-            out |= {"precision": p, "recall": r, "f1": 2 * p * r / max(p + r, 1e-12)}
+        if self.plants is not None:
+            out |= {"precision": self.plants.precision, "recall": self.plants.recall, "f1": self.plants.f1}
         if self.cls_n:
             out["crop_weed_accuracy"] = self.cls_ok / self.cls_n
         if self.union[2]:
@@ -100,12 +104,11 @@ def _vegetation() -> Any:
 
 
 def _naive(image: np.ndarray) -> Detections:
-    from rowsight.vision.indices import index_u8
+    """The naive baseline's plants: connected components (≥ 64 px) of :func:`cwfid.naive_exg_otsu`'s mask."""
+    from cwfid import naive_exg_otsu
     from rowsight.vision.morphology import connected_components
-    from rowsight.vision.threshold import apply_level, otsu_threshold
 
-    g = index_u8("exg_rgb", image)
-    comps = connected_components(apply_level(g, otsu_threshold(g)))
+    comps = connected_components(naive_exg_otsu(image))
     keep = comps.areas_px >= 64
     return Detections(comps.xyxy[keep])
 
@@ -131,23 +134,21 @@ def cwfid(root: Path, models: list[Path], k: int, res: dict[str, Any]) -> None:
     for idx, s in enumerate(read_cwfid(root)):
         if not s.polygons:
             continue
-        if idx % k >= len(models):
+        fold = fold_of(idx, k)
+        if fold >= len(models):
             continue  # a fold without its model
         img = _read(s.image_path)
         frame = Frame(img, 0, 0.0, name=s.name)
         gt = vegetation_boxes(s.polygons, s.vegetation)
         gt_crop = np.array([kd == "crop" for kd in s.kinds])
-        d = dets[idx % k]
+        d = dets[fold]
         out = d.detect(frame)
-        tallies[f"onnx fold {idx % k}"].add_plants(out, gt, gt_crop, _crop_flags(out, d))
+        tallies[f"onnx fold {fold}"].add_plants(out, gt, gt_crop, _crop_flags(out, d))
         tallies["vegetation"].add_plants(veg.detect(frame), gt, gt_crop, None)
         tallies["naive ExG+Otsu"].add_plants(_naive(img), gt, gt_crop, None)
     pooled = Tally()
     for i in range(len(models)):
-        t = tallies[f"onnx fold {i}"]
-        pooled.tp, pooled.fp, pooled.fn = pooled.tp + t.tp, pooled.fp + t.fp, pooled.fn + t.fn
-        pooled.cls_ok, pooled.cls_n, pooled.images = pooled.cls_ok + t.cls_ok, pooled.cls_n + t.cls_n, \
-            pooled.images + t.images
+        pooled.pool(tallies[f"onnx fold {i}"])
     res["cwfid"] = {name: t.summary() for name, t in tallies.items()} | {"onnx pooled": pooled.summary()}
 
 
@@ -161,23 +162,20 @@ def skopje(root: Path, models: list[Path], k: int, res: dict[str, Any]) -> None:
     tallies = {f"onnx fold {i}": Tally() for i in range(len(models))} | {"all vegetation crop": Tally(),
                                                                "all vegetation weed": Tally()}
     for idx, name in enumerate(skopje_names(root)):
-        if idx % k >= len(models):
+        fold = fold_of(idx, k)
+        if fold >= len(models):
             continue
         img = _read(root / "images" / f"{name}.jpg")
         lab = cv2.imread(str(root / "labels" / f"{name}.png"), cv2.IMREAD_GRAYSCALE)
         frame = Frame(img, 0, 0.0, name=name)
-        d = dets[idx % k]
-        tallies[f"onnx fold {idx % k}"].add_pixels(class_map(d.detect(frame), img.shape[:2]), lab)
+        d = dets[fold]
+        tallies[f"onnx fold {fold}"].add_pixels(class_map(d.detect(frame), img.shape[:2]), lab)
         vm = veg.segment(img)
         tallies["all vegetation crop"].add_pixels(np.where(vm, 2, 0).astype(np.uint8), lab)
         tallies["all vegetation weed"].add_pixels(np.where(vm, 1, 0).astype(np.uint8), lab)
     pooled = Tally()
     for i in range(len(models)):
-        t = tallies[f"onnx fold {i}"]
-        for c in (1, 2):
-            pooled.inter[c] += t.inter[c]
-            pooled.union[c] += t.union[c]
-        pooled.images += t.images
+        pooled.pool(tallies[f"onnx fold {i}"])
     res["skopje"] = {name: t.summary() for name, t in tallies.items()} | {"onnx pooled": pooled.summary()}
 
 

@@ -9,8 +9,9 @@ from rowsight.core.config import from_mapping
 from rowsight.core.errors import ConfigError
 from rowsight.core.frame import Frame
 from rowsight.detect.crops import CropDetector
-from rowsight.detect.vegetation import VegetationDetector, VegetationDetectorConfig, regroup, weighted_median
+from rowsight.detect.vegetation import VegetationDetector, VegetationDetectorConfig, regroup
 from rowsight.vision.morphology import Components
+from rowsight.vision.stats import weighted_median
 from tests.detect.scenes import scene
 
 #: Two green discs of radius 40 on brown soil whose canopies overlap (centres 78 px apart). After the mask

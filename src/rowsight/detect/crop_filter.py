@@ -19,6 +19,7 @@ from rowsight.core.camera import Camera
 from rowsight.core.config import bounded, check_fields
 from rowsight.core.detections import Detections
 from rowsight.core.rig import RIG_METRES_PER_PIXEL
+from rowsight.vision.stats import weighted_median
 
 CROP_CLASS = 0
 WEED_CLASS = 1
@@ -100,12 +101,10 @@ class SizePrior:
         """The frame's typical crop size: the area-weighted median diameter of the blobs not cut by the
         border (half the vegetation area lies in blobs at least this large: crops, which dominate the area
         of a bed even when weeds outnumber them). 0 with fewer than ``_MIN_REFERENCE_BLOBS`` such blobs."""
-        d = np.sort(diam_m[~cut])
+        d = diam_m[~cut]
         if len(d) < _MIN_REFERENCE_BLOBS:
             return 0.0
-        area = d ** 2
-        cum = np.cumsum(area)
-        return float(d[int(np.searchsorted(cum, 0.5 * cum[-1]))])
+        return weighted_median(d, d**2)
 
     def crops(self, detections: Detections, image_size: tuple[int, int] | None = None) -> Detections:
         """Only the detections classified as crops."""

@@ -79,6 +79,7 @@ from rowsight.vision.morphology import (
     remove_small_areas,
     scaled_diameter,
 )
+from rowsight.vision.stats import weighted_median
 from rowsight.vision.threshold import (
     THRESHOLD_METHODS,
     Cubic,
@@ -184,16 +185,6 @@ def _scores(comps: Components, idx: NDArray[np.int64], groups: NDArray[np.int64]
     ref = max(cv2.mean(g, mask=veg.view(np.uint8))[0] - level, 1.0)
     margin = np.where(cnt > 0, np.maximum(g_mean - level, 0.0), 0.0)
     return margin / (margin + ref)
-
-
-def weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
-    """The *weights*-weighted median of *values* ``(N,)``: the smallest value at or below which half the
-    weight lies (0.0 for no values or no weight)."""
-    if len(values) == 0 or float(np.sum(weights)) <= 0:
-        return 0.0
-    order = np.argsort(values, kind="stable")
-    cum = np.cumsum(weights[order])
-    return float(values[order][int(np.searchsorted(cum, 0.5 * cum[-1]))])
 
 
 def regroup(
@@ -445,16 +436,17 @@ class VegetationDetector:
 
     def _greenness(
         self, small: NDArray[np.uint8], nir: NDArray[np.generic] | None
-    ) -> tuple[NDArray[np.uint8], float, NDArray[np.float64]]:
+    ) -> tuple[NDArray[np.uint8], float, NDArray[np.float64] | None]:
         """Smoothed greenness ``(h, w)`` uint8 at working resolution, its threshold level and its ``(256,)``
-        histogram."""
+        histogram (``None`` when a fixed threshold needed none)."""
         g = index_u8(self.index, small, nir)
         if self._sigma() >= 0.3:
             g = cv2.GaussianBlur(g, (0, 0), self._sigma())
-        hist = histogram_u8(g)
+        hist = None
         if self.threshold_method == "fixed":
             level = float(self.spec.to_u8(self.fixed_threshold))
         else:
+            hist = histogram_u8(g)
             floor = float(self.spec.to_u8(self.index_floor))
             auto = min_error_from_histogram(hist) if self.threshold_method == "min_error" \
                 else otsu_from_histogram(hist)
@@ -527,11 +519,13 @@ class VegetationDetector:
             veg = self._hsv(small)
             g = index_u8("exg_rgb", small)
             level = float(index_spec("exg_rgb").to_u8(0.0))
-            hist = histogram_u8(g)
+            hist = None
         else:
             g, level, hist = self._greenness(small, nir_s)
             veg = apply_level(g, level)
-        hi_level = otsu_from_histogram(hist) if self.box_threshold == "otsu" else None  # boxes and refinement
+        hi_level = None
+        if self.box_threshold == "otsu":  # boxes and refinement; the mask level's histogram when there is one
+            hi_level = otsu_from_histogram(histogram_u8(g) if hist is None else hist)
         det = self._plants(veg, g, level, image.shape[:2], hi_level)
         if hi_level is not None and hi_level > level and self.scale < 1.0 and len(det) \
                 and self.spec.bgr_weights is not None:

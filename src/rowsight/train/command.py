@@ -13,12 +13,22 @@ import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import reduce
+from operator import add
 from pathlib import Path
 from typing import Any
 
 from rowsight.core.errors import InputError
 from rowsight.train.augment import AugmentConfig, prescale
-from rowsight.train.data import CLASS_NAMES, Sample, cwfid_samples, sim_samples, skopje_names, skopje_samples
+from rowsight.train.data import (
+    CLASS_NAMES,
+    Sample,
+    cwfid_samples,
+    fold_of,
+    sim_samples,
+    skopje_names,
+    skopje_samples,
+)
 from rowsight.train.fit import TrainConfig, describe, export_onnx, train, update_provenance
 
 log = logging.getLogger(__name__)
@@ -65,7 +75,7 @@ class DetectorTraining:
 
 
 def _in_training(index: int, t: DetectorTraining) -> bool:
-    return t.hold_out_fold is None or index % t.folds != t.hold_out_fold
+    return t.hold_out_fold is None or fold_of(index, t.folds) != t.hold_out_fold
 
 
 def gather(t: DetectorTraining) -> tuple[list[Sample], dict[str, Any]]:
@@ -139,11 +149,7 @@ def choose_thresholds(model: Path, samples: list[Sample]) -> tuple[dict[str, flo
         det = OnnxDetector(model, conf_threshold=min(CONF_GRID), iou_threshold=iou, agnostic_nms=True)
         found = [(det.detect(Frame(s.image_bgr, 0, 0.0)), s.xyxy) for s in samples]
         for conf in CONF_GRID:
-            tp = fp = fn = 0
-            for d, gt in found:
-                m, _, _ = match_plants(d.xyxy[d.scores > conf], gt, 0.5)
-                tp, fp, fn = tp + m.tp, fp + m.fp, fn + m.fn
-            f1 = 2 * tp / max(2 * tp + fp + fn, 1)
+            f1 = reduce(add, (match_plants(d.xyxy[d.scores > conf], gt, 0.5)[0] for d, gt in found)).f1
             if f1 > best[0]:
                 best = (f1, conf, iou)
     return {"conf_threshold": best[1], "iou_threshold": best[2], "agnostic_nms": True}, best[0]
