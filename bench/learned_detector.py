@@ -3,12 +3,15 @@
 Usage::
 
     python bench/learned_detector.py --cwfid DIR --skopje DIR --models FOLD0.onnx FOLD1.onnx \\
-        [--json OUT] [--markdown OUT] [--speed-frames 30]
+        [--classifiers CW0.onnx CW1.onnx] [--json OUT] [--markdown OUT] [--speed-frames 30]
 
 Cross-validation: the model of fold *k* was trained (``rowsight train detector --hold-out-fold k``) on the
 real images whose index in name order is not ≡ *k* (mod the number of models), plus the simulator; it is
 scored here on the images whose index is ≡ *k* only. Every image is scored by exactly one model that never
-saw it. Reported per fold and pooled, with the worst fold:
+saw it. The crop classifiers of ``--classifiers`` (``rowsight train crop-classifier --hold-out-fold k``) are
+folded the same way. Each detector variant — the model's own classes (``onnx``), the crop classifier's
+decision (``onnx+classifier``) and that with the row prior (``onnx+classifier+row``) — is reported per fold
+and pooled, with the worst fold:
 
 * **CWFID** (false colour): plant-level precision / recall / F1 at box IoU ≥ 0.5 (one-to-one Hungarian
   matching against the box of each annotated plant's vegetation pixels) and the crop / weed accuracy of the
@@ -91,10 +94,30 @@ class Tally:
         return out
 
 
-def _onnx(model: Path, masks: bool = False) -> Any:
+def _onnx(model: Path, masks: bool = False, classifier: Path | None = None, row: bool = False) -> Any:
     from rowsight.detect.base import create_detector
 
-    return create_detector("onnx", model=model, crop=CROP, threads=1, return_masks=masks)
+    return create_detector("onnx", model=model, crop=CROP, threads=1, return_masks=masks,
+                           crop_classifier=str(classifier) if classifier else "none", row_prior=row)
+
+
+def _variants(models: list[Path], classifiers: list[Path] | None, masks: bool = False) -> dict[str, list[Any]]:
+    """Detector variant name → one detector per fold."""
+    out = {"onnx": [_onnx(m, masks) for m in models]}
+    if classifiers:
+        out["onnx+classifier"] = [_onnx(m, masks, c) for m, c in zip(models, classifiers, strict=True)]
+        out["onnx+classifier+row"] = [_onnx(m, masks, c, True) for m, c in zip(models, classifiers, strict=True)]
+    return out
+
+
+def _pool(tallies: dict[str, Tally], variants: dict[str, list[Any]], folds: int) -> dict[str, dict[str, float]]:
+    out = {}
+    for v in variants:
+        pooled = Tally()
+        for i in range(folds):
+            pooled.pool(tallies[f"{v} fold {i}"])
+        out[f"{v} pooled"] = pooled.summary()
+    return out
 
 
 def _vegetation() -> Any:
@@ -126,10 +149,10 @@ def _crop_flags(det: Detections, detector: Any) -> np.ndarray:
     return np.asarray(det.class_ids) == detector.class_names.index("crop")
 
 
-def cwfid(root: Path, models: list[Path], k: int, res: dict[str, Any]) -> None:
-    tallies = {f"onnx fold {i}": Tally() for i in range(len(models))} | {"vegetation": Tally(),
-                                                                           "naive ExG+Otsu": Tally()}
-    dets = [_onnx(m) for m in models]
+def cwfid(root: Path, models: list[Path], classifiers: list[Path] | None, k: int, res: dict[str, Any]) -> None:
+    variants = _variants(models, classifiers)
+    tallies = {f"{v} fold {i}": Tally() for v in variants for i in range(len(models))} | {
+        "vegetation": Tally(), "naive ExG+Otsu": Tally()}
     veg = _vegetation()
     for idx, s in enumerate(read_cwfid(root)):
         if not s.polygons:
@@ -141,26 +164,23 @@ def cwfid(root: Path, models: list[Path], k: int, res: dict[str, Any]) -> None:
         frame = Frame(img, 0, 0.0, name=s.name)
         gt = vegetation_boxes(s.polygons, s.vegetation)
         gt_crop = np.array([kd == "crop" for kd in s.kinds])
-        d = dets[fold]
-        out = d.detect(frame)
-        tallies[f"onnx fold {fold}"].add_plants(out, gt, gt_crop, _crop_flags(out, d))
+        for v, dets in variants.items():
+            out = dets[fold].detect(frame)
+            tallies[f"{v} fold {fold}"].add_plants(out, gt, gt_crop, _crop_flags(out, dets[fold]))
         tallies["vegetation"].add_plants(veg.detect(frame), gt, gt_crop, None)
         tallies["naive ExG+Otsu"].add_plants(_naive(img), gt, gt_crop, None)
-    pooled = Tally()
-    for i in range(len(models)):
-        pooled.pool(tallies[f"onnx fold {i}"])
-    res["cwfid"] = {name: t.summary() for name, t in tallies.items()} | {"onnx pooled": pooled.summary()}
+    res["cwfid"] = {name: t.summary() for name, t in tallies.items()} | _pool(tallies, variants, len(models))
 
 
-def skopje(root: Path, models: list[Path], k: int, res: dict[str, Any]) -> None:
+def skopje(root: Path, models: list[Path], classifiers: list[Path] | None, k: int, res: dict[str, Any]) -> None:
     import cv2
 
     from rowsight.apps.detect import class_map
 
-    dets = [_onnx(m, masks=True) for m in models]
+    variants = _variants(models, classifiers, masks=True)
     veg = _vegetation()
-    tallies = {f"onnx fold {i}": Tally() for i in range(len(models))} | {"all vegetation crop": Tally(),
-                                                               "all vegetation weed": Tally()}
+    tallies = {f"{v} fold {i}": Tally() for v in variants for i in range(len(models))} | {
+        "all vegetation crop": Tally(), "all vegetation weed": Tally()}
     for idx, name in enumerate(skopje_names(root)):
         fold = fold_of(idx, k)
         if fold >= len(models):
@@ -168,25 +188,25 @@ def skopje(root: Path, models: list[Path], k: int, res: dict[str, Any]) -> None:
         img = _read(root / "images" / f"{name}.jpg")
         lab = cv2.imread(str(root / "labels" / f"{name}.png"), cv2.IMREAD_GRAYSCALE)
         frame = Frame(img, 0, 0.0, name=name)
-        d = dets[fold]
-        tallies[f"onnx fold {fold}"].add_pixels(class_map(d.detect(frame), img.shape[:2]), lab)
+        for v, dets in variants.items():
+            tallies[f"{v} fold {fold}"].add_pixels(class_map(dets[fold].detect(frame), img.shape[:2]), lab)
         vm = veg.segment(img)
         tallies["all vegetation crop"].add_pixels(np.where(vm, 2, 0).astype(np.uint8), lab)
         tallies["all vegetation weed"].add_pixels(np.where(vm, 1, 0).astype(np.uint8), lab)
-    pooled = Tally()
-    for i in range(len(models)):
-        pooled.pool(tallies[f"onnx fold {i}"])
-    res["skopje"] = {name: t.summary() for name, t in tallies.items()} | {"onnx pooled": pooled.summary()}
+    res["skopje"] = {name: t.summary() for name, t in tallies.items()} | _pool(tallies, variants, len(models))
 
 
-def speed(root: Path, model: Path, frames: int, res: dict[str, Any]) -> None:
+def speed(root: Path, model: Path, classifier: Path | None, frames: int, res: dict[str, Any]) -> None:
     import cv2
 
     imgs = [_read(p) for p in sorted((root / "images").glob("*_image.png"))[:frames]]
     d, veg = _onnx(model), _vegetation()
     cv2.setNumThreads(1)
     out: dict[str, float] = {}
-    for name, fn in (("onnx", d.detect), ("vegetation", veg.detect)):
+    timed = [("onnx", d.detect), ("vegetation", veg.detect)]
+    if classifier is not None:
+        timed.append(("onnx+classifier", _onnx(model, classifier=classifier).detect))
+    for name, fn in timed:
         fn(Frame(imgs[0], 0, 0.0))
         t0 = time.perf_counter()
         for i, img in enumerate(imgs):
@@ -216,6 +236,9 @@ def markdown(res: dict[str, Any]) -> str:
                   f"{sp['onnx_ms_per_frame']:.1f} ms/frame ({sp['onnx_fps']:.1f} frames/s), the vegetation detector "
                   f"{sp['vegetation_ms_per_frame']:.1f} ms/frame, same run: the model takes "
                   f"{sp['ratio_onnx_to_vegetation_time']:.2f}× the vegetation detector's time."]
+        if "onnx+classifier_ms_per_frame" in sp:
+            lines[-1] += (f" With the crop classifier (its vegetation mask, features and trees) the model takes "
+                          f"{sp['onnx+classifier_ms_per_frame']:.1f} ms/frame.")
     return "\n".join(lines)
 
 
@@ -224,6 +247,8 @@ def main() -> None:
     ap.add_argument("--cwfid", type=Path)
     ap.add_argument("--skopje", type=Path)
     ap.add_argument("--models", type=Path, nargs="+", required=True, help="model of fold 0, 1, …")
+    ap.add_argument("--classifiers", type=Path, nargs="+", help="crop classifier of fold 0, 1, … (as many as "
+                    "--models)")
     ap.add_argument("--folds", type=int, default=2, help="folds the models were trained with (a fold beyond "
                     "the models given is not scored)")
     ap.add_argument("--speed-frames", type=int, default=30)
@@ -232,13 +257,16 @@ def main() -> None:
     a = ap.parse_args()
     if len(a.models) > a.folds:
         raise SystemExit(f"--models: expected at most {a.folds} models (one per fold), got {len(a.models)}")
-    res: dict[str, Any] = {"models": [str(m) for m in a.models], "folds": a.folds}
+    if a.classifiers and len(a.classifiers) != len(a.models):
+        raise SystemExit(f"--classifiers: expected one per model ({len(a.models)}), got {len(a.classifiers)}")
+    res: dict[str, Any] = {"models": [str(m) for m in a.models], "folds": a.folds,
+                           "classifiers": [str(c) for c in a.classifiers or []]}
     if a.cwfid:
-        cwfid(a.cwfid, a.models, a.folds, res)
+        cwfid(a.cwfid, a.models, a.classifiers, a.folds, res)
         if a.speed_frames:
-            speed(a.cwfid, a.models[0], a.speed_frames, res)
+            speed(a.cwfid, a.models[0], a.classifiers[0] if a.classifiers else None, a.speed_frames, res)
     if a.skopje:
-        skopje(a.skopje, a.models, a.folds, res)
+        skopje(a.skopje, a.models, a.classifiers, a.folds, res)
     emit(markdown(res), a.markdown, a.json, res)
 
 

@@ -109,14 +109,19 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         "Learned plant detector (ONNX, trained by rowsight) on real images it never saw",
         "rowsight train detector --cwfid ../shared/data/cwfid --skopje ../shared/data/skopje --hold-out-fold K "
-        "--out foldK.onnx  (K = 0, 1); python bench/learned_detector.py --cwfid ../shared/data/cwfid --skopje "
-        "../shared/data/skopje --models fold0.onnx fold1.onnx --markdown bench/results/learned_detector.md "
+        "--out foldK.onnx; rowsight train crop-classifier --cwfid ../shared/data/cwfid --skopje "
+        "../shared/data/skopje --hold-out-fold K --out cwK.onnx  (K = 0, 1); python bench/learned_detector.py "
+        "--cwfid ../shared/data/cwfid --skopje ../shared/data/skopje --models fold0.onnx fold1.onnx "
+        "--classifiers cw0.onnx cw1.onnx --markdown bench/results/learned_detector.md "
         "--json bench/results/learned_detector.json",
         "Two-fold cross-validation: the model of fold K was trained on 120 simulator images and the real images "
         "whose index (name order) is not ≡ K (mod 2); it is scored only on the images ≡ K, which it never saw. "
         "Its thresholds (score, class-agnostic NMS) were chosen on its own CWFID training images. `--crop carrot` "
-        "maps carrot to crop and every other class to weed. The shipped model (`rowsight/models/plants.onnx`) is "
-        "fold 0's. Speed: one core, the fold-0 model against the vegetation detector on the same CWFID images.",
+        "maps carrot to crop and every other class to weed (`onnx`); `onnx+classifier` lets the crop classifier "
+        "of the same fold (trained on the same real images' annotated plants) decide instead, and "
+        "`onnx+classifier+row` adds the row prior. The shipped model and classifier (`rowsight/models/`) are "
+        "fold 0's. Speed: one core, the fold-0 model (and with the classifier) against the vegetation detector "
+        "on the same CWFID images.",
         "learned_detector.md",
     ),
     Section(
@@ -249,28 +254,39 @@ def _spray_speed_rows(d: dict[str, Any]) -> list[str]:
             f"largest stages, ms/frame: {where}) | decode only: {d['decode_only_ms_per_frame']:.1f} ms/frame |"]
 
 
+def _folds(d: dict[str, Any], variant: str) -> list[dict[str, float]]:
+    return [v for k, v in d.items() if k.startswith(f"{variant} fold")]
+
+
 def _learned_rows(d: dict[str, Any]) -> list[str]:
     rows = []
     cw, sk, sp = d.get("cwfid", {}), d.get("skopje", {}), d.get("speed", {})
-    folds = [v for k, v in cw.items() if k.startswith("onnx fold")]
+    v = "onnx+classifier" if _folds(cw, "onnx+classifier") else "onnx"
+    folds, own = _folds(cw, v), _folds(cw, "onnx")
     if folds:
         veg = cw.get("vegetation", {})
-        rows.append(f"| CWFID plants, learned detector (held-out folds) | {int(sum(f['images'] for f in folds))} "
-                    f"images | F1 {min(f['f1'] for f in folds):.3f} / pooled {cw['onnx pooled']['f1']:.3f}, crop/weed "
-                    f"accuracy {min(f['crop_weed_accuracy'] for f in folds):.3f} / "
-                    f"{cw['onnx pooled']['crop_weed_accuracy']:.3f} (floors 0.65, 0.90) | vegetation F1 "
-                    f"{veg.get('f1', float('nan')):.3f} |")
-    sf = [v for k, v in sk.items() if k.startswith("onnx fold")]
+        rows.append(f"| CWFID plants, learned detector (held-out folds; worst / pooled) | "
+                    f"{int(sum(f['images'] for f in folds))} images | F1 {min(f['f1'] for f in folds):.3f} / "
+                    f"{cw[f'{v} pooled']['f1']:.3f}, crop/weed accuracy ({v}) "
+                    f"{min(f['crop_weed_accuracy'] for f in folds):.3f} / "
+                    f"{cw[f'{v} pooled']['crop_weed_accuracy']:.3f} "
+                    f"(floors 0.65, 0.90) | vegetation F1 {veg.get('f1', float('nan')):.3f}; the model's own classes "
+                    f"{min(f['crop_weed_accuracy'] for f in own):.3f} / "
+                    f"{cw['onnx pooled']['crop_weed_accuracy']:.3f} |")
+    sf, sown = _folds(sk, v), _folds(sk, "onnx")
     if sf:
-        rows.append(f"| Skopje carrot pixels, learned detector (held-out folds) | {int(sum(f['images'] for f in sf))} "
-                    f"images | crop IoU {min(f['crop_iou'] for f in sf):.3f} / {sk['onnx pooled']['crop_iou']:.3f}, "
-                    f"weed IoU {min(f['weed_iou'] for f in sf):.3f} / {sk['onnx pooled']['weed_iou']:.3f} "
-                    "(floors 0.65, 0.55) | all vegetation crop: crop IoU "
-                    f"{sk.get('all vegetation crop', {}).get('crop_iou', float('nan')):.3f} |")
+        rows.append(f"| Skopje carrot pixels, learned detector ({v}; worst / pooled) | "
+                    f"{int(sum(f['images'] for f in sf))} images | crop IoU {min(f['crop_iou'] for f in sf):.3f} / "
+                    f"{sk[f'{v} pooled']['crop_iou']:.3f}, weed IoU {min(f['weed_iou'] for f in sf):.3f} / "
+                    f"{sk[f'{v} pooled']['weed_iou']:.3f} (floors 0.65, 0.55) | all vegetation crop: crop IoU "
+                    f"{sk.get('all vegetation crop', {}).get('crop_iou', float('nan')):.3f}; the model's own classes "
+                    f"{min(f['crop_iou'] for f in sown):.3f} / {min(f['weed_iou'] for f in sown):.3f} (worst) |")
     if sp:
+        ms = sp.get("onnx+classifier_ms_per_frame")
+        clf = "" if ms is None else f"; with the crop classifier {ms:.1f} ms/frame"
         rows.append(f"| Learned detector speed, one core, 640 px input | {sp['image_px']} | "
                     f"{sp['onnx_fps']:.1f} frames/s ({sp['ratio_onnx_to_vegetation_time']:.1f}× the vegetation "
-                    f"detector's time) | vegetation {sp['vegetation_ms_per_frame']:.1f} ms/frame |")
+                    f"detector's time){clf} | vegetation {sp['vegetation_ms_per_frame']:.1f} ms/frame |")
     return rows
 
 

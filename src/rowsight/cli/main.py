@@ -115,7 +115,7 @@ def simulate_topdown(
 
 #: Command-line flags of detector options (for one-line refusals naming the flag).
 DETECTOR_FLAGS = {"model": "--model", "names": "--names", "crop": "--crop", "threads": "--threads",
-                  "return_masks": "--masks"}
+                  "return_masks": "--masks", "crop_classifier": "--crop-classifier", "row_prior": "--row-prior"}
 
 
 @app.command("detect")
@@ -137,6 +137,14 @@ def detect(
     config: Annotated[Path | None, typer.Option(help="YAML with the detector's keys (the layout of "
                                                      "configs/default.yaml, or a bare mapping).")] = None,
     threads: Annotated[int | None, typer.Option(help="Inference threads of the onnx detector (default 1).")] = None,
+    crop_classifier: Annotated[str | None, typer.Option(help="With --crop, who decides crop or weed: auto (the "
+                                                             "shipped classifier when trained for this crop, else "
+                                                             "the model's classes), none (the model's classes) or "
+                                                             "a classifier .onnx (rowsight train crop-classifier)."
+                                                        )] = None,
+    row_prior: Annotated[bool, typer.Option("--row-prior", help="With --crop: the crop row fitted to each frame's "
+                                                                "plants vetoes crops off it and rescues weeds "
+                                                                "in its gaps.")] = False,
 ) -> None:
     """Detect plants; write det.txt (MOTChallenge), detections.json (COCO), optional masks, classes and overlay.
 
@@ -146,7 +154,8 @@ def detect(
     from rowsight.apps.detect import run_detect
 
     check_detector_name(detector)
-    given = {"model": model, "names": names, "crop": crop, "threads": threads}
+    given = {"model": model, "names": names, "crop": crop, "threads": threads, "crop_classifier": crop_classifier,
+             "row_prior": row_prior or None}
     options = {k: str(v) if isinstance(v, Path) else v for k, v in given.items() if v is not None}
     if masks and "return_masks" in detector_fields(detector):
         options["return_masks"] = True

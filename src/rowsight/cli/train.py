@@ -41,3 +41,24 @@ def detector(
     with progress_bar("training") as progress:
         path = train_detector(job, command, lambda i, n, _loss: progress(i, n))
     typer.echo(f"wrote {path}")
+
+
+@train_app.command("crop-classifier")
+def crop_classifier(
+    out: Annotated[Path, typer.Option("--out", help="The .onnx classifier to write.")],
+    cwfid: Annotated[Path | None, typer.Option(help="CWFID folder (images/, masks/, annotations/).")] = None,
+    skopje: Annotated[Path | None, typer.Option(help="Skopje carrot folder (images/, labels/).")] = None,
+    folds: Annotated[int, typer.Option(help="Cross-validation folds of the real sets (round robin by name).")] = 2,
+    hold_out_fold: Annotated[int, typer.Option(help="The fold left out of training; -1: none (train on all).")] = 0,
+    jitter_copies: Annotated[int, typer.Option(help="Jittered copies of each plant's box.")] = 2,
+    max_iter: Annotated[int, typer.Option(help="Boosting iterations.")] = 200,
+    max_depth: Annotated[int, typer.Option(help="Depth of each tree.")] = 4,
+    seed: Annotated[int, typer.Option(help="Seed of the jitter and the trees.")] = 0,
+) -> None:
+    """Train the crop-versus-weed classifier (carrot) on CWFID / Skopje plants; write an ONNX model."""
+    from rowsight.train.cropweed import CropClassifierTraining, train_crop_classifier
+
+    job = CropClassifierTraining(out, cwfid, skopje, folds, None if hold_out_fold < 0 else hold_out_fold,
+                                 jitter_copies, max_iter, max_depth, seed=seed)
+    command = "rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    typer.echo(f"wrote {train_crop_classifier(job, command)}")

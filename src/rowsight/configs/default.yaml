@@ -46,6 +46,8 @@ detector:
     crop: null
     return_masks: false
     agnostic_nms: null
+    crop_classifier: auto
+    row_prior: false
   vegetation:
     index: exg_rgb
     threshold_method: min_error

@@ -24,10 +24,10 @@ from rowsight.train.data import (
     CLASS_NAMES,
     Sample,
     cwfid_samples,
-    fold_of,
     sim_samples,
     skopje_names,
     skopje_samples,
+    training_names,
 )
 from rowsight.train.fit import TrainConfig, describe, export_onnx, train, update_provenance
 
@@ -74,10 +74,6 @@ class DetectorTraining:
             raise InputError(None, "a non-negative number of simulator images", str(self.sim_images))
 
 
-def _in_training(index: int, t: DetectorTraining) -> bool:
-    return t.hold_out_fold is None or fold_of(index, t.folds) != t.hold_out_fold
-
-
 def gather(t: DetectorTraining) -> tuple[list[Sample], dict[str, Any]]:
     """The training samples and a record of which images they are (and which were held out)."""
     samples: list[Sample] = [prescale(s, PRESCALE_PX) for s in sim_samples(t.sim_images, t.sim_seed)]
@@ -86,12 +82,12 @@ def gather(t: DetectorTraining) -> tuple[list[Sample], dict[str, Any]]:
         from rowsight.eval.segmentation import read_cwfid
 
         names = [s.name for s in read_cwfid(t.cwfid) if s.polygons]
-        keep = {n for i, n in enumerate(names) if _in_training(i, t)}
+        keep = training_names(names, t.folds, t.hold_out_fold)
         samples += [prescale(s, PRESCALE_PX) for s in cwfid_samples(t.cwfid, lambda n: n in keep)]
         record["cwfid"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
     if t.skopje is not None:
         names = skopje_names(t.skopje)
-        keep = {n for i, n in enumerate(names) if _in_training(i, t)}
+        keep = training_names(names, t.folds, t.hold_out_fold)
         samples += [prescale(s, PRESCALE_PX) for s in skopje_samples(t.skopje, lambda n: n in keep)]
         record["skopje"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
     return samples, record

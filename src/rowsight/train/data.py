@@ -173,6 +173,11 @@ def fold_of(index: int, folds: int) -> int:
     return index % folds
 
 
+def training_names(names: list[str], folds: int, hold_out_fold: int | None) -> set[str]:
+    """The names (in name order) outside the held-out fold (``None``: all of them)."""
+    return {n for i, n in enumerate(names) if hold_out_fold is None or fold_of(i, folds) != hold_out_fold}
+
+
 __all__ = [
     "CARROT",
     "CLASS_NAMES",
@@ -185,4 +190,5 @@ __all__ = [
     "sim_samples",
     "skopje_names",
     "skopje_samples",
+    "training_names",
 ]

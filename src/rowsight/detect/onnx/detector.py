@@ -36,9 +36,11 @@ from rowsight.core.detections import Detections
 from rowsight.core.errors import ConfigError, InputError
 from rowsight.core.frame import Frame
 from rowsight.detect.base import DETECTORS
+from rowsight.detect.cropweed import CropWeedClassifier, shipped_classifier
 from rowsight.detect.onnx.layouts import Candidates, decode, instance_masks, nms
 from rowsight.detect.onnx.letterbox import Letterbox, box_masks, boxes_to_image, letterbox_image, masks_to_image
 from rowsight.detect.onnx.model import OnnxModel, load_model
+from rowsight.detect.rowprior import apply_row_prior
 from rowsight.detect.vegetation import VegetationDetector
 
 #: The package holding the shipped model, and the model's path inside it.
@@ -62,11 +64,18 @@ class OnnxDetectorConfig:
     crop: str | None = None
     return_masks: bool = False
     agnostic_nms: bool | None = None
+    crop_classifier: str | None = "auto"
+    row_prior: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self)
         if self.crop is not None and not self.crop.strip():
             raise ConfigError("OnnxDetectorConfig.crop: expected a class name of the model, got an empty string")
+        if self.crop is None and self.crop_classifier not in (None, "auto", "none"):
+            raise ConfigError("OnnxDetectorConfig.crop_classifier: a classifier needs the crop's name (--crop "
+                              f"NAME), got none for {self.crop_classifier!r}")
+        if self.row_prior and self.crop is None:
+            raise ConfigError("OnnxDetectorConfig.row_prior: the row prior needs the crop's name (--crop NAME)")
 
 
 def shipped_model() -> Path:
@@ -142,6 +151,15 @@ class OnnxDetector:
             that name) and ``weed`` (class 1, all others). ``None``: the model's classes.
         return_masks: Attach ``(N, H, W)`` instance masks (a segmentation model's, else the vegetation pixels
             inside each box).
+        crop_classifier: With *crop*, who decides crop or weed: ``"auto"`` (default) the shipped
+            crop-versus-everything classifier (:mod:`rowsight.detect.cropweed`) with the shipped model when it
+            was trained for this crop, else the model's classes (a model of your own keeps its own decisions);
+            a path: that classifier (trained for this crop, else refused);
+            ``"none"`` or ``None``: the model's classes. The classifier decides from each plant's shape,
+            colour and texture relative to the frame (``data["p_crop"]``).
+        row_prior: With *crop*, let the crop row fitted to the frame's plants veto crops far from it and rescue
+            weeds that fill its gaps (:mod:`rowsight.detect.rowprior`; ``data["row_vetoed"]`` and
+            ``data["row_rescued"]``). Off by default: a close-up frame holds too few crops to fit a row.
 
     Attributes:
         model: The loaded :class:`~rowsight.detect.onnx.model.OnnxModel`.
@@ -165,10 +183,13 @@ class OnnxDetector:
         crop: str | None = None,
         return_masks: bool = False,
         agnostic_nms: bool | None = None,
+        crop_classifier: str | Path | None = "auto",
+        row_prior: bool = False,
     ) -> None:
         OnnxDetectorConfig(None if model is None else str(model), None if names is None else str(names), input_size,
                            conf_threshold, iou_threshold, max_detections, threads, crop, return_masks,
-                           agnostic_nms)  # the bounds
+                           agnostic_nms, None if crop_classifier is None else str(crop_classifier),
+                           row_prior)  # the bounds
         self.model: OnnxModel = load_model(shipped_model() if model is None else Path(model), names, int(threads),
                                            input_size)
         self.model_names: tuple[str, ...] = self.model.names
@@ -189,27 +210,65 @@ class OnnxDetector:
                                  f"({', '.join(self.model_names)})", repr(crop))
             self._class_map = np.where(is_crop, 0, 1).astype(np.int64)
             self.class_names = CROP_WEED_NAMES
+        self.classifier: CropWeedClassifier | None = _classifier(crop, crop_classifier, int(threads), model is None)
+        self.row_prior = bool(row_prior)
         self._vegetation: VegetationDetector | None = None
 
     def __repr__(self) -> str:
         return (f"OnnxDetector({self.model.path.name}: {self.model.layout.describe()}, "
                 f"{self.model.input_hw[0]}x{self.model.input_hw[1]}, classes {list(self.class_names)})")
 
+    def _columns(self) -> tuple[str, ...]:
+        cols = ("model_class",)
+        if self.crop is not None:
+            cols += ("crop_confidence",)
+        if self.classifier is not None:
+            cols += ("p_crop",)
+        if self.row_prior:
+            cols += ("row_vetoed", "row_rescued")
+        return cols
+
     def _empty(self, h: int, w: int) -> Detections:
-        return Detections.empty((h, w) if self.return_masks else None).with_data(model_class=np.zeros(0, np.int64))
+        empty = Detections.empty((h, w) if self.return_masks else None)
+        return empty.with_data(**{c: np.zeros(0, np.float64 if c in ("crop_confidence", "p_crop") else
+                                              (np.int64 if c == "model_class" else bool)) for c in self._columns()})
+
+    def _vegetation_mask(self, frame: Frame) -> NDArray[np.bool_]:
+        if self._vegetation is None:
+            self._vegetation = VegetationDetector()
+        return self._vegetation.segment(frame.image, frame.nir)
+
+    def _decide(self, frame: Frame, boxes: NDArray[np.float64], scores: NDArray[np.float64],
+                model_classes: NDArray[np.int64], vegetation: NDArray[np.bool_] | None) -> tuple[NDArray[np.int64],
+                                                                                               dict[str, NDArray]]:
+        """Crop (0) / weed (1) classes and their data columns (with *crop* only)."""
+        assert self._class_map is not None
+        classes = self._class_map[model_classes]
+        if self.classifier is None:
+            return classes, {"crop_confidence": scores.astype(np.float64)}
+        veg = self._vegetation_mask(frame) if vegetation is None else vegetation
+        p = self.classifier.classify(frame.image, veg, boxes)
+        cols: dict[str, NDArray] = {"p_crop": p}
+        is_crop = p >= 0.5
+        if self.row_prior:
+            sizes = np.sqrt(np.maximum(box_areas(boxes), 0.0))
+            rd = apply_row_prior(box_centers(boxes), sizes, p)
+            is_crop, cols["row_vetoed"], cols["row_rescued"] = rd.is_crop, rd.vetoed, rd.rescued
+        cols["crop_confidence"] = np.where(is_crop, p, 1.0 - p)
+        return np.where(is_crop, 0, 1).astype(np.int64), cols
 
     def _masks(self, frame: Frame, cand: Candidates, boxes: NDArray[np.float64],
-               outputs: list[NDArray[np.generic]], lb: Letterbox) -> NDArray[np.bool_]:
-        """``(N, h, w)`` masks of the kept detections (segmentation masks, else vegetation inside the boxes)."""
+               outputs: list[NDArray[np.generic]], lb: Letterbox) -> tuple[NDArray[np.bool_], NDArray[np.bool_] | None]:
+        """``(N, h, w)`` masks of the kept detections (segmentation masks, else vegetation inside the boxes), and
+        the frame's vegetation mask when it was computed for them."""
         h, w = lb.image_hw
         layout = self.model.layout
         inside = box_masks(boxes, (h, w))
         if layout.proto_index is not None and layout.nm:
             masks_in = instance_masks(cand.coefs, outputs[layout.proto_index], cand.xyxy, self.model.input_hw)
-            return masks_to_image(masks_in, lb) & inside
-        if self._vegetation is None:
-            self._vegetation = VegetationDetector()
-        return inside & self._vegetation.segment(frame.image, frame.nir)[None]
+            return masks_to_image(masks_in, lb) & inside, None
+        veg = self._vegetation_mask(frame)
+        return inside & veg[None], veg
 
     def detect(self, frame: Frame) -> Detections:
         """Plants in *frame*.
@@ -220,7 +279,10 @@ class OnnxDetector:
         Returns:
             ``Detections`` with boxes in image pixels (inside the image), scores in ``[0, 1]``, ``class_ids``
             (named by :attr:`class_names`), box areas and centres, ``(N, H, W)`` masks when ``return_masks``, and
-            the ``data`` column ``"model_class"`` (int64: the model's class id).
+            the ``data`` columns ``"model_class"`` (int64: the model's class id); with *crop* also
+            ``"crop_confidence"`` (float64: confidence in the crop/weed decision, the classifier's or else the
+            model's score), with the classifier ``"p_crop"`` (float64) and with the row prior ``"row_vetoed"``
+            and ``"row_rescued"`` (bool).
 
         Raises:
             InputError: The model's outputs do not have the layout found when it was loaded.
@@ -237,10 +299,30 @@ class OnnxDetector:
         cand, boxes = cand.take(seen), boxes[seen]
         if not len(cand):
             return self._empty(h, w)
-        masks = self._masks(frame, cand, boxes, outputs, lb) if self.return_masks else None
-        classes = cand.class_ids if self._class_map is None else self._class_map[cand.class_ids]
+        masks, veg = self._masks(frame, cand, boxes, outputs, lb) if self.return_masks else (None, None)
+        data: dict[str, NDArray] = {"model_class": cand.class_ids}
+        classes = cand.class_ids
+        if self._class_map is not None:
+            classes, cols = self._decide(frame, boxes, cand.scores, cand.class_ids, veg)
+            data |= cols
         return Detections(boxes, scores=cand.scores, class_ids=classes, masks=masks, centroids=box_centers(boxes),
-                          areas=box_areas(boxes), data={"model_class": cand.class_ids})
+                          areas=box_areas(boxes), data=data)
+
+
+def _classifier(crop: str | None, choice: str | Path | None, threads: int, shipped_model: bool
+                ) -> CropWeedClassifier | None:
+    """The crop/weed classifier *choice* names for *crop* (see :class:`OnnxDetector`'s ``crop_classifier``)."""
+    if crop is None or choice is None or str(choice) == "none":
+        return None
+    if str(choice) == "auto":
+        if not shipped_model or shipped_classifier() is None:
+            return None
+        clf = CropWeedClassifier(None, threads)
+        return clf if clf.info.crop == crop.strip().casefold() else None
+    clf = CropWeedClassifier(choice, threads)
+    if clf.info.crop != crop.strip().casefold():
+        raise InputError(clf.path, f"a classifier trained for the crop {crop!r}", f"one for {clf.info.crop!r}")
+    return clf
 
 
 __all__ = ["CROP_WEED_NAMES", "SHIPPED_MODEL", "SHIPPED_PACKAGE", "YOLO_DEFAULTS", "OnnxDetector", "OnnxDetectorConfig",

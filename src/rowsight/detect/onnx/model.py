@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import ast
 import json
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +29,7 @@ from numpy.typing import NDArray
 from rowsight.core.config import YamlLimitError, parse_yaml, read_text_limited, short_repr
 from rowsight.core.errors import InputError
 from rowsight.detect.onnx.layouts import OutputLayout, check_outputs, detect_layout
+from rowsight.detect.runtime import cpu_session, ort_reason
 
 #: Largest names file read, bytes.
 MAX_NAMES_BYTES = 1024 * 1024
@@ -152,34 +152,6 @@ def read_names_file(path: str | Path) -> tuple[str, ...]:
 
 
 # ------------------------------------------------------------------------------------------- loading
-def _session(path: Path, threads: int) -> Any:
-    """The CPU inference session (``onnxruntime`` imported here, lazily)."""
-    import onnxruntime as ort
-
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = int(threads)
-    opts.inter_op_num_threads = 1
-    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    opts.log_severity_level = 3  # errors only: warnings would break the CLI's one-line messages
-    opts.use_deterministic_compute = True
-    try:
-        return ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
-    except Exception as exc:  # onnxruntime's own error types (InvalidProtobuf, Fail, …)
-        raise InputError(path, "an ONNX model that ONNX Runtime can load", ort_reason(exc)) from None
-
-
-def ort_reason(exc: BaseException) -> str:
-    """ONNX Runtime's error in a few words: ``"[ONNXRuntimeError] : 7 : INVALID_PROTOBUF : Load model from m.onnx
-    failed:Protobuf parsing failed."`` → ``"Protobuf parsing failed. (INVALID_PROTOBUF)"``."""
-    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-    m = re.match(r"\[ONNXRuntimeError\]\s*:\s*\d+\s*:\s*(\w+)\s*:\s*(.*)", first)
-    if m is None:
-        return first[:200]
-    code, rest = m.groups()
-    rest = rest.split("failed:", 1)[-1].strip() or rest
-    return f"{rest[:200]} ({code})"
-
-
 def _dims(shape: Sequence[Any]) -> list[int | None]:
     return [d if isinstance(d, int) and d > 0 else None for d in shape]
 
@@ -259,7 +231,7 @@ def load_model(path: str | Path, names: str | Path | None = None, threads: int =
     p = Path(path)
     if not p.is_file():
         raise InputError(p, "an ONNX model file (.onnx)", "a directory" if p.is_dir() else "no such file")
-    sess = _session(p, threads)
+    sess = cpu_session(p, threads)
     input_name, dims, dtype = _check_input(p, sess.get_inputs())
     meta = dict(sess.get_modelmeta().custom_metadata_map or {})
     if str(meta.get("end2end", "")).lower() == "true":
