@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rowsight.core.errors import InputError
-from rowsight.detect.runtime import cpu_session, ort_reason
+from rowsight.detect.runtime import cpu_session, ort_reason, packaged_file
 from rowsight.vision.plant_features import FEATURE_NAMES, FEATURES_VERSION, PlantFeatures, plant_features
 
 #: The shipped classifier's path inside the ``rowsight`` package.
@@ -38,9 +37,7 @@ KIND = "crop_weed"
 
 def shipped_classifier() -> Path | None:
     """The shipped classifier's path, or ``None`` when it is not installed."""
-    ref = resources.files("rowsight").joinpath(*SHIPPED_CLASSIFIER)
-    path = Path(str(ref))
-    return path if ref.is_file() and path.is_file() else None
+    return packaged_file("rowsight", *SHIPPED_CLASSIFIER)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""ONNX Runtime sessions on the CPU: the one home of creating them and of wording their errors.
+"""ONNX Runtime sessions on the CPU, the one home of creating them and of wording their errors, and of finding
+the models shipped in the package.
 
 The session runs on ONNX Runtime's CPU provider only, with ``intra_op_num_threads`` threads and one inter-op
 thread, sequential execution and deterministic compute. ``onnxruntime`` is imported inside the functions, so
@@ -8,6 +9,7 @@ importing rowsight never loads it.
 from __future__ import annotations
 
 import re
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -42,4 +44,12 @@ def ort_reason(exc: BaseException) -> str:
     return f"{rest[:200]} ({code})"
 
 
-__all__ = ["cpu_session", "ort_reason"]
+def packaged_file(package: str, *parts: str) -> Path | None:
+    """The path of the file *parts* inside the installed *package* (e.g. ``"rowsight", "models", "plants.onnx"``),
+    or ``None`` when it is not installed as a plain file."""
+    ref = resources.files(package).joinpath(*parts)
+    path = Path(str(ref))
+    return path if ref.is_file() and path.is_file() else None
+
+
+__all__ = ["cpu_session", "ort_reason", "packaged_file"]

@@ -253,13 +253,9 @@ class FrameFeed:
             raise InputError(self.source, "a detector or a detection file for a source without one", "neither")
 
     def _from_source(self, start: int) -> Iterator[FeedItem]:
+        """Decoding and detection in the caller's thread."""
         self._check_detections()
-        frames = self._frames(start)
-        try:
-            for frame in frames:
-                yield self._item(frame)
-        finally:
-            frames.close()
+        return _mapped(self._item, self._frames(start))
 
     def _prefetched(self, start: int) -> Iterator[FeedItem]:
         """Decoding and detection in two worker threads, each up to *prefetch* frames ahead of the next stage

@@ -23,11 +23,8 @@ from rowsight.train.augment import AugmentConfig, prescale
 from rowsight.train.data import (
     CLASS_NAMES,
     Sample,
-    cwfid_samples,
+    real_samples,
     sim_samples,
-    skopje_names,
-    skopje_samples,
-    training_names,
 )
 from rowsight.train.fit import TrainConfig, describe, export_onnx, train, update_provenance
 
@@ -78,18 +75,7 @@ def gather(t: DetectorTraining) -> tuple[list[Sample], dict[str, Any]]:
     """The training samples and a record of which images they are (and which were held out)."""
     samples: list[Sample] = [prescale(s, PRESCALE_PX) for s in sim_samples(t.sim_images, t.sim_seed)]
     record: dict[str, Any] = {"sim": {"images": t.sim_images, "first_look_seed": t.sim_seed}}
-    if t.cwfid is not None:
-        from rowsight.eval.segmentation import read_cwfid
-
-        names = [s.name for s in read_cwfid(t.cwfid) if s.polygons]
-        keep = training_names(names, t.folds, t.hold_out_fold)
-        samples += [prescale(s, PRESCALE_PX) for s in cwfid_samples(t.cwfid, lambda n: n in keep)]
-        record["cwfid"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
-    if t.skopje is not None:
-        names = skopje_names(t.skopje)
-        keep = training_names(names, t.folds, t.hold_out_fold)
-        samples += [prescale(s, PRESCALE_PX) for s in skopje_samples(t.skopje, lambda n: n in keep)]
-        record["skopje"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
+    samples += [prescale(s, PRESCALE_PX) for s in real_samples(t.cwfid, t.skopje, t.folds, t.hold_out_fold, record)]
     return samples, record
 
 

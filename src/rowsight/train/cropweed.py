@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import platform
 import time
-from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -24,9 +23,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rowsight.core.boxes import clip_boxes
 from rowsight.core.errors import InputError, RowsightError
 from rowsight.detect.cropweed import KIND
-from rowsight.train.data import CARROT, Sample, cwfid_samples, skopje_names, skopje_samples, training_names
+from rowsight.train.data import CARROT, Sample, real_samples
 from rowsight.vision.plant_features import FEATURE_NAMES, FEATURES_VERSION, plant_features
 
 
@@ -87,11 +87,7 @@ def jitter_boxes(xyxy: NDArray[np.float64], rng: np.random.Generator, shape_hw: 
     c = (xyxy[:, :2] + xyxy[:, 2:]) / 2
     half = (xyxy[:, 2:] - xyxy[:, :2]) / 2 * rng.uniform(0.85, 1.2, (len(xyxy), 1))
     c = c + rng.uniform(-0.1, 0.1, (len(xyxy), 2)) * 2 * half
-    out = np.concatenate([c - half, c + half], axis=1)
-    h, w = shape_hw
-    out[:, [0, 2]] = np.clip(out[:, [0, 2]], 0, w)
-    out[:, [1, 3]] = np.clip(out[:, [1, 3]], 0, h)
-    return out
+    return clip_boxes(np.concatenate([c - half, c + half], axis=1), shape_hw[1], shape_hw[0])
 
 
 def sample_features(s: Sample, vegetation: NDArray[np.bool_], copies: int, rng: np.random.Generator
@@ -101,21 +97,6 @@ def sample_features(s: Sample, vegetation: NDArray[np.bool_], copies: int, rng: 
     boxes = [s.xyxy] + [jitter_boxes(s.xyxy, rng, s.image_bgr.shape[:2]) for _ in range(copies)]
     feats = [plant_features(s.image_bgr, vegetation, b).values for b in boxes]
     return np.concatenate(feats), np.tile(y, len(boxes))
-
-
-def _samples(t: CropClassifierTraining, record: dict[str, Any]) -> Iterator[Sample]:
-    if t.cwfid is not None:
-        from rowsight.eval.segmentation import read_cwfid
-
-        names = [s.name for s in read_cwfid(t.cwfid) if s.polygons]
-        keep = training_names(names, t.folds, t.hold_out_fold)
-        record["cwfid"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
-        yield from cwfid_samples(t.cwfid, lambda n: n in keep)
-    if t.skopje is not None:
-        names = skopje_names(t.skopje)
-        keep = training_names(names, t.folds, t.hold_out_fold)
-        record["skopje"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
-        yield from skopje_samples(t.skopje, lambda n: n in keep)
 
 
 def balanced_weights(y: NDArray[np.int64], groups: NDArray[np.str_]) -> NDArray[np.float64]:
@@ -138,7 +119,7 @@ def gather_features(t: CropClassifierTraining) -> tuple[NDArray[np.float32], NDA
     rng = np.random.default_rng(t.seed)
     record: dict[str, Any] = {}
     xs, ys, gs = [], [], []
-    for s in _samples(t, record):
+    for s in real_samples(t.cwfid, t.skopje, t.folds, t.hold_out_fold, record):
         x, y = sample_features(s, veg.segment(s.image_bgr), t.jitter_copies, rng)
         xs.append(x)
         ys.append(y)

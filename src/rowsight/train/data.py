@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -178,6 +179,24 @@ def training_names(names: list[str], folds: int, hold_out_fold: int | None) -> s
     return {n for i, n in enumerate(names) if hold_out_fold is None or fold_of(i, folds) != hold_out_fold}
 
 
+def real_samples(cwfid: str | Path | None, skopje: str | Path | None, folds: int, hold_out_fold: int | None,
+                 record: dict[str, Any]) -> Iterator[Sample]:
+    """The CWFID and Skopje images (those folders given) outside the held-out fold, in name order; *record*
+    gets, per set, the names ``trained_on`` and ``held_out``."""
+    if cwfid is not None:
+        from rowsight.eval.segmentation import read_cwfid
+
+        names = [s.name for s in read_cwfid(cwfid) if s.polygons]
+        keep = training_names(names, folds, hold_out_fold)
+        record["cwfid"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
+        yield from cwfid_samples(cwfid, lambda n: n in keep)
+    if skopje is not None:
+        names = skopje_names(skopje)
+        keep = training_names(names, folds, hold_out_fold)
+        record["skopje"] = {"trained_on": sorted(keep), "held_out": sorted(set(names) - keep)}
+        yield from skopje_samples(skopje, lambda n: n in keep)
+
+
 __all__ = [
     "CARROT",
     "CLASS_NAMES",
@@ -187,6 +206,7 @@ __all__ = [
     "cwfid_samples",
     "fold_of",
     "label_instances",
+    "real_samples",
     "sim_samples",
     "skopje_names",
     "skopje_samples",

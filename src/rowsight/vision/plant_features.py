@@ -27,7 +27,9 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rowsight.core.boxes import clip_boxes
 from rowsight.core.errors import InputError
+from rowsight.vision.indices import check_image
 
 #: Version of the feature definitions; a classifier trained on another version is refused.
 FEATURES_VERSION = 3
@@ -62,13 +64,6 @@ class PlantFeatures:
 
     def __len__(self) -> int:
         return int(self.values.shape[0])
-
-
-def _int_boxes(xyxy: NDArray[np.float64], h: int, w: int) -> NDArray[np.int64]:
-    b = np.round(xyxy).astype(np.int64)
-    b[:, [0, 2]] = np.clip(b[:, [0, 2]], 0, w)
-    b[:, [1, 3]] = np.clip(b[:, [1, 3]], 0, h)
-    return b
 
 
 def _shape(m: NDArray[np.uint8], area: int) -> list[float]:
@@ -141,8 +136,7 @@ def plant_features(image_bgr: NDArray[np.uint8], vegetation: ArrayLike, xyxy: Ar
     """
     veg = np.asarray(vegetation, dtype=bool)
     boxes = np.asarray(xyxy, dtype=np.float64).reshape(-1, 4)
-    if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
-        raise InputError("plant_features", "an (H, W, 3) uint8 BGR image", f"{image_bgr.shape} {image_bgr.dtype}")
+    check_image(image_bgr, "plant_features")
     h, w = image_bgr.shape[:2]
     if veg.shape != (h, w):
         raise InputError("plant_features", f"an ({h}, {w}) vegetation mask", f"shape {veg.shape}")
@@ -157,7 +151,7 @@ def plant_features(image_bgr: NDArray[np.uint8], vegetation: ArrayLike, xyxy: Ar
         veg = cv2.resize(veg.view(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
         boxes = boxes * np.array([size[0] / w, size[1] / h] * 2)
         h, w = image_bgr.shape[:2]
-    b = _int_boxes(boxes, h, w)
+    b = np.round(clip_boxes(boxes, w, h)).astype(np.int64)
     veg_u8 = veg.view(np.uint8)
     ref_lab, ref_hsv = _reference_colour(image_bgr, veg_u8)
     areas = np.array([cv2.countNonZero(veg_u8[y1:y2, x1:x2]) if x2 > x1 and y2 > y1 else 0

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -41,11 +40,15 @@ from rowsight.detect.onnx.layouts import Candidates, decode, instance_masks, nms
 from rowsight.detect.onnx.letterbox import Letterbox, box_masks, boxes_to_image, letterbox_image, masks_to_image
 from rowsight.detect.onnx.model import OnnxModel, load_model
 from rowsight.detect.rowprior import apply_row_prior
+from rowsight.detect.runtime import packaged_file
 from rowsight.detect.vegetation import VegetationDetector
 
 #: The package holding the shipped model, and the model's path inside it.
 SHIPPED_PACKAGE = "rowsight"
 SHIPPED_MODEL = ("models", "plants.onnx")
+#: Dtypes of the ``data`` columns a detection may carry (see :meth:`OnnxDetector.detect`).
+DATA_DTYPES: dict[str, type] = {"model_class": np.int64, "crop_confidence": np.float64, "p_crop": np.float64,
+                                "row_vetoed": np.bool_, "row_rescued": np.bool_}
 #: ``class_names`` of a detector with ``crop``: class 0 is the crop, class 1 every other plant.
 CROP_WEED_NAMES: tuple[str, str] = ("crop", "weed")
 
@@ -84,11 +87,10 @@ def shipped_model() -> Path:
     Raises:
         InputError: It is not installed.
     """
-    ref = resources.files(SHIPPED_PACKAGE).joinpath(*SHIPPED_MODEL)
-    path = Path(str(ref))
-    if not ref.is_file() or not path.is_file():
-        raise InputError(path, "the shipped model, but none is installed: pass a YOLO ONNX model with --model "
-                         "FILE.onnx (detector option 'model')", "no such file")
+    path = packaged_file(SHIPPED_PACKAGE, *SHIPPED_MODEL)
+    if path is None:
+        raise InputError(Path(SHIPPED_PACKAGE, *SHIPPED_MODEL), "the shipped model, but none is installed: pass a "
+                         "YOLO ONNX model with --model FILE.onnx (detector option 'model')", "no such file")
     return path
 
 
@@ -230,8 +232,7 @@ class OnnxDetector:
 
     def _empty(self, h: int, w: int) -> Detections:
         empty = Detections.empty((h, w) if self.return_masks else None)
-        return empty.with_data(**{c: np.zeros(0, np.float64 if c in ("crop_confidence", "p_crop") else
-                                              (np.int64 if c == "model_class" else bool)) for c in self._columns()})
+        return empty.with_data(**{c: np.zeros(0, DATA_DTYPES[c]) for c in self._columns()})
 
     def _vegetation_mask(self, frame: Frame) -> NDArray[np.bool_]:
         if self._vegetation is None:
@@ -243,9 +244,8 @@ class OnnxDetector:
                                                                                                dict[str, NDArray]]:
         """Crop (0) / weed (1) classes and their data columns (with *crop* only)."""
         assert self._class_map is not None
-        classes = self._class_map[model_classes]
         if self.classifier is None:
-            return classes, {"crop_confidence": scores.astype(np.float64)}
+            return self._class_map[model_classes], {"crop_confidence": scores.astype(np.float64)}
         veg = self._vegetation_mask(frame) if vegetation is None else vegetation
         p = self.classifier.classify(frame.image, veg, boxes)
         cols: dict[str, NDArray] = {"p_crop": p}
@@ -314,16 +314,16 @@ def _classifier(crop: str | None, choice: str | Path | None, threads: int, shipp
     """The crop/weed classifier *choice* names for *crop* (see :class:`OnnxDetector`'s ``crop_classifier``)."""
     if crop is None or choice is None or str(choice) == "none":
         return None
-    if str(choice) == "auto":
-        if not shipped_model or shipped_classifier() is None:
-            return None
-        clf = CropWeedClassifier(None, threads)
-        return clf if clf.info.crop == crop.strip().casefold() else None
-    clf = CropWeedClassifier(choice, threads)
-    if clf.info.crop != crop.strip().casefold():
-        raise InputError(clf.path, f"a classifier trained for the crop {crop!r}", f"one for {clf.info.crop!r}")
-    return clf
+    auto = str(choice) == "auto"
+    if auto and (not shipped_model or shipped_classifier() is None):
+        return None
+    clf = CropWeedClassifier(None if auto else choice, threads)
+    if clf.info.crop == crop.strip().casefold():
+        return clf
+    if auto:
+        return None  # the shipped classifier knows another crop: the model's classes decide
+    raise InputError(clf.path, f"a classifier trained for the crop {crop!r}", f"one for {clf.info.crop!r}")
 
 
-__all__ = ["CROP_WEED_NAMES", "SHIPPED_MODEL", "SHIPPED_PACKAGE", "YOLO_DEFAULTS", "OnnxDetector", "OnnxDetectorConfig",
-           "recommended", "shipped_model"]
+__all__ = ["CROP_WEED_NAMES", "DATA_DTYPES", "SHIPPED_MODEL", "SHIPPED_PACKAGE", "YOLO_DEFAULTS", "OnnxDetector",
+           "OnnxDetectorConfig", "recommended", "shipped_model"]
