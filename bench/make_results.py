@@ -132,6 +132,35 @@ SECTIONS: tuple[Section, ...] = (
         "lettuce_tray.md",
     ),
     Section(
+        "Weeding: the whole pipeline on simulated patches (paper 002)",
+        "python bench/sim_weeding.py --seeds 0-29 --json bench/results/sim_weeding.json "
+        "--markdown bench/results/sim_weeding.md",
+        "`rowsight simulate weeding --seed N`, `rowsight weed` (RGB-D perception, plan, the per-target cycle on "
+        "the simulated gantry with the simulator's wrist camera, claims in a SQLite ledger) and `rowsight eval "
+        "weeding`, per report seed (0–29; the app's settings were chosen on seeds 100–109, the classifier and "
+        "HSV thresholds on 1000–1039).",
+        "sim_weeding.md",
+    ),
+    Section(
+        "Weeding perception on simulated RGB-D patches",
+        "python bench/sim_weeding_perception.py --seeds 0-29 --scenes /tmp/wscenes --json "
+        "bench/results/sim_weeding_perception.json --markdown bench/results/sim_weeding_perception.md "
+        "--card src/rowsight/models/cropweed_lettuce.json",
+        "The top camera's perception alone, stage by stage: paper 002's segmentation (HSV, opening, closing, "
+        "area filter, distance-and-area merging), then depth-and-shape merging of weed fragments, then the "
+        "fitted multi-row prior.",
+        "sim_weeding_perception.md",
+    ),
+    Section(
+        "Real depth frames (no labels)",
+        "taskset -c 0 python bench/real_depth.py --ofa ../shared/data/ofa_depth --lettuce "
+        "../shared/data/lettuce_rgbd --json bench/results/real_depth.json --markdown bench/results/real_depth.md "
+        "--pictures bench/results/real_depth",
+        "The depth path (soil surface fit, heights above it, plants from depth alone) on OpenFieldAutomation's "
+        "metric ToF frames over weedy soil and on the lettuce tray's depth; pictures for the Apache-2.0 set only.",
+        "real_depth.md",
+    ),
+    Section(
         "Detector speed",
         "taskset -c 1 python bench/bench_detector.py --frames 500 > bench/results/detector_speed.log; "
         "taskset -c 1 python bench/bench_detector.py --frames 500 --set box_threshold=mask "

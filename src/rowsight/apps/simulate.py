@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rowsight.apps.common import Progress, no_progress
 from rowsight.apps.settings import component_config
 from rowsight.core.errors import InputError
 from rowsight.sim.registry import SIMULATORS
 from rowsight.sim.topdown import describe_look, random_look, write_sequence
+
+if TYPE_CHECKING:
+    from rowsight.sim.weeding import WeedingSceneConfig
 
 
 def simulate_topdown_sequence(
@@ -63,3 +67,39 @@ def simulate_topdown_sequence(
     crops = int((run.plants.class_ids == 0).sum())
     look = f"; look {look_seed}: {describe_look(cfg)}" if look_seed is not None else ""
     return f"{total} frames of '{scenario}' (seed {seed}, {crops} crop plants{look}) → {folder}"
+
+
+def simulate_weeding_scene(
+    out: str | Path,
+    seed: int = 0,
+    config_path: str | Path | None = None,
+    config: WeedingSceneConfig | None = None,
+) -> str:
+    """Simulate and write a weeding scene folder (paper 002's gantry); returns a one-line summary.
+
+    Args:
+        out: Scene folder (``scene.json``, ``top/``, ``gt/``, ``world.npz``; see
+            :mod:`rowsight.io.weeding_scene`).
+        seed: Random seed (same seed, byte-identical files).
+        config_path: YAML file with ``WeedingSceneConfig`` keys.
+        config: A ``WeedingSceneConfig`` (instead of *config_path*).
+
+    Raises:
+        InputError: A negative seed.
+        ConfigError: A bad config file (unknown key, value out of range), naming the file and key.
+    """
+    from rowsight.sim.weeding import FRAGMENTING_KINDS, WeedingSceneConfig, simulate_weeding
+
+    if seed < 0:
+        raise InputError("--seed", "a non-negative integer", repr(seed))
+    cfg = config if config is not None else WeedingSceneConfig.from_file(config_path)
+    scene = simulate_weeding(seed, cfg, out=out)
+    gt = scene.ground_truth or ()
+    sx, sy = scene.patch_m
+    inside = [p for p in gt if 0.0 <= p.stem_xy_m[0] <= sx and 0.0 <= p.stem_xy_m[1] <= sy]
+    crops = sum(p.is_crop for p in inside)
+    weeds = [p for p in inside if not p.is_crop]
+    fragmenting = sum(p.kind in FRAGMENTING_KINDS and p.fragments >= 2 for p in weeds)
+    lux = f"{scene.illuminance_lux:,.0f} lx" if scene.illuminance_lux is not None else "unknown light"
+    return (f"weeding scene seed {seed}: {crops} crops and {len(weeds)} weeds in the workspace "
+            f"({fragmenting} fragmenting weeds), {len(gt) - len(inside)} plants around it, {lux} → {scene.path}")

@@ -16,6 +16,7 @@ import typer
 
 from rowsight.cli.progress import progress_bar
 from rowsight.cli.train import train_app
+from rowsight.cli.weeding import eval_weeding, weed
 
 app = typer.Typer(
     name="rowsight",
@@ -32,6 +33,8 @@ app.add_typer(eval_app, name="eval")
 ledger_app = typer.Typer(help="Inspect and export the treatment ledger.", no_args_is_help=True)
 app.add_typer(ledger_app, name="ledger")
 app.add_typer(train_app, name="train")
+app.command("weed")(weed)
+eval_app.command("weeding")(eval_weeding)
 
 _STATE = {"debug": False}
 
@@ -111,6 +114,21 @@ def simulate_topdown(
                                             config_path=config, progress=progress, look_seed=look_seed,
                                             min_visibility=min_visibility)
     _echo(summary)
+
+
+@simulate_app.command("weeding")
+def simulate_weeding(
+    out: Annotated[Path, typer.Option("--out", help="Output scene folder (scene.json, top/, gt/, world.npz).")],
+    seed: Annotated[int, typer.Option(help="Random seed; the same seed gives byte-identical files.")] = 0,
+    config: Annotated[Path | None, typer.Option(help="YAML file with WeedingSceneConfig keys.")] = None,
+) -> None:
+    """Render an RGB-D weeding scene for the XYZ gantry (top camera, wrist camera world, ground truth).
+
+    Example: rowsight simulate weeding --seed 3 --out runs/weeding3
+    """
+    from rowsight.apps.simulate import simulate_weeding_scene
+
+    _echo(simulate_weeding_scene(out, seed=seed, config_path=config))
 
 
 #: Command-line flags of detector options (for one-line refusals naming the flag).
@@ -370,8 +388,22 @@ def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("rowsight-demo"),
     frames: Annotated[int | None, typer.Option(help="Frames to simulate (default: the full scenario).")] = None,
     seed: Annotated[int, typer.Option(help="Simulator seed.")] = 0,
+    app_name: Annotated[str, typer.Option(
+        "--app", help="spray (spray once on a back-and-forth run) or weeding (one gantry patch: RGB-D perception, "
+                      "picks, cycle).")] = "spray",
 ) -> None:
-    """Simulate a back-and-forth run, detect, and write overlay.mp4, report.html and metrics.json."""
+    """Simulate a run end to end and write its video, report.html and metrics.json (--app spray or weeding)."""
+    from rowsight.core.errors import InputError
+
+    if app_name == "weeding":
+        from rowsight.apps.demo_weeding import run_weeding_demo
+
+        with progress_bar("weeding demo") as progress:
+            wres = run_weeding_demo(out, seed=seed, progress=progress)
+        _echo(wres.summary())
+        return
+    if app_name != "spray":
+        raise InputError("--app", "spray or weeding", repr(app_name))
     from rowsight.apps.demo import run_demo
 
     with progress_bar("demo") as progress:

@@ -54,11 +54,16 @@ def crop_classifier(
     max_iter: Annotated[int, typer.Option(help="Boosting iterations.")] = 200,
     max_depth: Annotated[int, typer.Option(help="Depth of each tree.")] = 4,
     seed: Annotated[int, typer.Option(help="Seed of the jitter and the trees.")] = 0,
+    sim_weeding: Annotated[str | None, typer.Option(
+        help="Simulated weeding scene seeds to train on, e.g. 1000-1039 (keep them apart from report seeds).")] = None,
+    crop: Annotated[str, typer.Option(help="The crop the classifier names (carrot for CWFID/Skopje, lettuce for "
+                                           "the weeding simulator).")] = "carrot",
 ) -> None:
-    """Train the crop-versus-weed classifier (carrot) on CWFID / Skopje plants; write an ONNX model."""
-    from rowsight.train.cropweed import CropClassifierTraining, train_crop_classifier
+    """Train the crop-versus-weed classifier on CWFID / Skopje plants or simulated weeding scenes; write ONNX."""
+    from rowsight.train.cropweed import CropClassifierTraining, parse_seeds, train_crop_classifier
 
+    seeds = parse_seeds(sim_weeding) if sim_weeding is not None else ()
     job = CropClassifierTraining(out, cwfid, skopje, folds, None if hold_out_fold < 0 else hold_out_fold,
-                                 jitter_copies, max_iter, max_depth, seed=seed)
+                                 jitter_copies, max_iter, max_depth, seed=seed, sim_weeding=seeds, crop=crop)
     command = "rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     typer.echo(f"wrote {train_crop_classifier(job, command)}")

@@ -277,6 +277,48 @@ class Camera:
         out[~valid] = np.nan
         return out
 
+    def backproject(self, uv_px: ArrayLike, depth_m: ArrayLike) -> NDArray[np.float64]:
+        """Pixels ``(N, 2)`` with their depth ``(N,)`` → points ``(N, 3)`` in robot metres.
+
+        *depth_m* is the z-depth along the optical axis (the RGB-D convention: RealSense, Azure Kinect,
+        OAK-D), metres, aligned to this camera's pixels; a missing (NaN) or non-positive depth gives a NaN row.
+        Distortion, where the intrinsics have it, is undone first.
+        """
+        uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+        z = np.asarray(depth_m, dtype=np.float64).reshape(-1)
+        if len(z) != len(uv):
+            raise CalibrationError(None, f"one depth per pixel ({len(uv)})", f"{len(z)} depths")
+        if len(uv) == 0:
+            return np.zeros((0, 3))
+        xn = self.undistort_pixels(uv)
+        ok = np.isfinite(z) & (z > 0)
+        zz = np.where(ok, z, np.nan)
+        pc = np.column_stack([xn * zz[:, None], zz])
+        return self.T_robot_camera.apply(pc)
+
+    def depth_to_points(self, depth_m: ArrayLike) -> NDArray[np.float64]:
+        """A depth image ``(H, W)`` (metres, z-depth; NaN where missing) → robot-frame points ``(H, W, 3)``.
+
+        The image must have this camera's size; each pixel's point is at its centre. ``points[..., 2]`` is
+        the height above the robot frame's ground plane (``z = 0``).
+        """
+        d = np.asarray(depth_m, dtype=np.float64)
+        w, h = self.intrinsics.size
+        if d.shape != (h, w):
+            raise CalibrationError(None, f"a depth image of the camera's size {w}x{h} px",
+                                   f"shape {d.shape}")
+        xn = self._pixel_rays
+        z = np.where(np.isfinite(d) & (d > 0), d, np.nan).reshape(-1, 1)
+        pc = np.concatenate([xn * z, z], axis=1)
+        return self.T_robot_camera.apply(pc).reshape(h, w, 3)
+
+    @cached_property
+    def _pixel_rays(self) -> NDArray[np.float64]:
+        """Normalised image coordinates ``(H·W, 2)`` of every pixel centre (undistorted once per camera)."""
+        w, h = self.intrinsics.size
+        vv, uu = np.mgrid[0:h, 0:w]
+        return self.undistort_pixels(np.column_stack([uu.ravel(), vv.ravel()]))
+
     def ground_homography(self) -> NDArray[np.float64]:
         """3×3 homography mapping ground ``(x_robot_m, y_robot_m, 1)`` to undistorted pixels."""
         H = self._H_raw

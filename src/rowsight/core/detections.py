@@ -9,15 +9,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rowsight.core.arrays import frozen, row_columns
 from rowsight.core.boxes import box_centers
 from rowsight.core.errors import InputError
 
 Index = int | slice | NDArray[np.bool_] | NDArray[np.integer] | list[int] | list[bool]
 
-
-def _frozen(a: NDArray[Any]) -> NDArray[Any]:
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,18 +80,13 @@ class Detections:
                 areas = wh[:, 0] * wh[:, 1]
         else:
             areas = vec("areas", self.areas, np.zeros(n), np.float64)
-        data: dict[str, NDArray[Any]] = {}
-        for key, value in self.data.items():
-            arr = np.array(value)
-            if arr.ndim == 0 or len(arr) != n:
-                raise InputError(None, f"Detections.data[{key!r}] of length {n}", f"shape {arr.shape}")
-            data[key] = _frozen(arr)
-        object.__setattr__(self, "xyxy", _frozen(xyxy))
-        object.__setattr__(self, "scores", _frozen(scores))
-        object.__setattr__(self, "class_ids", _frozen(class_ids))
-        object.__setattr__(self, "masks", None if masks is None else _frozen(masks))
-        object.__setattr__(self, "centroids", _frozen(centroids))
-        object.__setattr__(self, "areas", _frozen(areas))
+        data = row_columns(self.data, n, "Detections")
+        object.__setattr__(self, "xyxy", frozen(xyxy))
+        object.__setattr__(self, "scores", frozen(scores))
+        object.__setattr__(self, "class_ids", frozen(class_ids))
+        object.__setattr__(self, "masks", None if masks is None else frozen(masks))
+        object.__setattr__(self, "centroids", frozen(centroids))
+        object.__setattr__(self, "areas", frozen(areas))
         object.__setattr__(self, "data", data)
 
     # ------------------------------------------------------------------ builders

@@ -22,11 +22,11 @@ import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rowsight.core.arrays import frozen
 from rowsight.core.errors import InputError
 from rowsight.core.frame import Odometry
 from rowsight.core.transforms import Pose2D
@@ -46,10 +46,6 @@ MAX_YAW_RATE_RAD_S = 3.0
 #: Longest plausible time between two consecutive frames, seconds (a longer one: t_s not in seconds).
 MAX_FRAME_INTERVAL_S = 10.0
 
-
-def _frozen(a: NDArray[Any]) -> NDArray[Any]:
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,9 +93,9 @@ class OdometryTrack:
         if n > 1 and np.any(np.diff(frame) == 0):
             dup = int(frame[np.flatnonzero(np.diff(frame) == 0)[0]])
             raise InputError(None, "OdometryTrack.frame: each frame once", f"frame {dup} repeated")
-        object.__setattr__(self, "frame", _frozen(frame))
+        object.__setattr__(self, "frame", frozen(frame))
         for name, arr in cols.items():
-            object.__setattr__(self, name, _frozen(arr[order]))
+            object.__setattr__(self, name, frozen(arr[order]))
 
     @staticmethod
     def empty() -> OdometryTrack:

@@ -6,6 +6,13 @@ name, as for the detector, so the two can be cross-validated together). Each pla
 the detectors see it (:meth:`~rowsight.detect.vegetation.VegetationDetector.segment`, not the ground-truth
 mask) inside its box and inside ``jitter_copies`` jittered copies of the box (a detector's boxes are a
 little bigger, smaller or shifted). Crops and weeds are weighted to the same total within each data set.
+**Simulated weeding scenes** (``sim_weeding``, for the weeding gantry's lettuce): each seed's scene is drawn by
+the weeding simulator (:func:`rowsight.sim.weeding.draw_scene`, in memory) and segmented by the RGB-D
+detector's own colour segmentation (:meth:`rowsight.detect.rgbd.RGBDPlantDetector.segment`: the parts the
+classifier is asked about at run time, before any depth merging); each part is labelled by the ground-truth
+instance covering most of its plant pixels (a part on no plant — a stone, residue — is a weed: everything
+that is not the crop is). Keep the training seeds disjoint from the seeds a bench reports on.
+
 The model: scikit-learn's ``GradientBoostingClassifier`` (shallow trees; the histogram variant's ONNX
 converter fails on this onnx release), exported with ``skl2onnx`` and stamped with the features, the crop and
 the provenance (the ``train`` extra holds both libraries; running the model needs ONNX Runtime only).
@@ -49,6 +56,9 @@ class CropClassifierTraining:
             (Skopje has 14 weeds per carrot; unweighted, the classifier learns to call doubtful plants weeds,
             and the big carrots it then misses cost most of the crop's pixels).
         seed: Seed of the jitter and the trees.
+        sim_weeding: Simulated weeding scene seeds to train on (``()``: none).
+        crop: The crop the classifier names (``"carrot"`` for CWFID / Skopje; ``"lettuce"`` for the weeding
+            simulator).
     """
 
     out: Path
@@ -62,8 +72,14 @@ class CropClassifierTraining:
     learning_rate: float = 0.1
     balance: bool = True
     seed: int = 0
+    sim_weeding: tuple[int, ...] = ()
+    crop: str = "carrot"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.crop, str) or not self.crop.strip():
+            raise InputError(None, "a crop name", repr(self.crop))
+        if (self.cwfid is not None or self.skopje is not None) and self.crop.strip().casefold() != "carrot":
+            raise InputError(None, "crop 'carrot' with CWFID / Skopje (their crop)", repr(self.crop))
         if self.hold_out_fold is not None and not 0 <= self.hold_out_fold < self.folds:
             raise InputError(None, f"a held-out fold in 0..{self.folds - 1}", str(self.hold_out_fold))
         if self.jitter_copies < 0 or self.max_iter < 1 or self.max_depth < 1 or not 0 < self.learning_rate <= 1:
@@ -110,6 +126,79 @@ def balanced_weights(y: NDArray[np.int64], groups: NDArray[np.str_]) -> NDArray[
     return w * len(y) / w.sum()
 
 
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """Seeds from ``"1000-1039"``, ``"3,5,9"`` or a mix (``"0-4,9"``); ranges are inclusive.
+
+    Raises:
+        InputError: Not a list of non-negative integers and ranges.
+    """
+    out: list[int] = []
+    try:
+        for part in str(text).split(","):
+            part = part.strip()
+            if "-" in part:
+                a, b = (int(x) for x in part.split("-", 1))
+                if b < a or b - a > 100_000:
+                    raise ValueError(part)
+                out.extend(range(a, b + 1))
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise InputError("--sim-weeding", "seeds such as 1000-1039 or 3,5,9", repr(text)) from None
+    if not out or min(out) < 0:
+        raise InputError("--sim-weeding", "at least one non-negative seed", repr(text))
+    return tuple(dict.fromkeys(out))
+
+
+def part_labels(parts: NDArray[np.integer], instances: NDArray[np.integer], crop_ids: NDArray[np.integer]
+                ) -> NDArray[np.int64]:
+    """``(K,)`` 1 = crop for each part ``1 … K`` of *parts*: its majority ground-truth instance is in *crop_ids*.
+
+    Only the part's pixels on a plant vote (the closing also covers soil between leaves); a part on no plant
+    is a weed (0).
+    """
+    lab = np.asarray(parts, dtype=np.int64).ravel()
+    inst = np.asarray(instances, dtype=np.int64).ravel()
+    k = int(lab.max(initial=0))
+    sel = (lab > 0) & (inst > 0)
+    y = np.zeros(k, np.int64)
+    if not sel.any():
+        return y
+    pairs, counts = np.unique(np.column_stack([lab[sel] - 1, inst[sel]]), axis=0, return_counts=True)
+    order = np.lexsort((-counts, pairs[:, 0]))
+    pairs = pairs[order]
+    first = np.unique(pairs[:, 0], return_index=True)[1]
+    best = pairs[first]
+    y[best[:, 0]] = np.isin(best[:, 1], np.asarray(crop_ids, dtype=np.int64)).astype(np.int64)
+    return y
+
+
+def sim_weeding_features(seeds: tuple[int, ...], crop: str, copies: int, rng: np.random.Generator
+                         ) -> tuple[list[NDArray[np.float32]], list[NDArray[np.int64]], dict[str, Any]]:
+    """Features and labels of the parts of the simulated weeding scenes *seeds* (see the module docstring)."""
+    from rowsight.detect.rgbd import RGBDPlantDetector
+    from rowsight.sim.weeding import WeedingSceneConfig, draw_scene
+    from rowsight.vision.plant_geometry import plant_geometry
+
+    det = RGBDPlantDetector(crop=crop, classifier="none", depth_merge=False, row_prior=False)
+    cfg = WeedingSceneConfig(crop=crop)  # type: ignore[arg-type]
+    xs, ys = [], []
+    for seed in seeds:
+        scene = draw_scene(seed, cfg)
+        seg = det.segment(scene.top)
+        geo = plant_geometry(seg.labels)
+        if not len(geo):
+            continue
+        crop_ids = np.array([p.id for p in scene.plants if p.is_crop], np.int64)
+        y = part_labels(seg.labels, scene.instances, crop_ids)
+        bgr, veg = scene.top.bgr, seg.labels > 0
+        boxes = [geo.xyxy] + [jitter_boxes(geo.xyxy, rng, bgr.shape[:2]) for _ in range(copies)]
+        xs.append(np.concatenate([plant_features(bgr, veg, b).values for b in boxes]))
+        ys.append(np.tile(y, len(boxes)))
+    return xs, ys, {"sim_weeding": {"seeds": f"{min(seeds)}-{max(seeds)}" if seeds == tuple(
+        range(min(seeds), max(seeds) + 1)) else list(seeds), "scenes": len(seeds), "crop": crop}}
+
+
 def gather_features(t: CropClassifierTraining) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.str_],
                                                         dict[str, Any]]:
     """Training features ``(M, F)``, labels ``(M,)``, each row's data set and the record of the images used."""
@@ -119,13 +208,20 @@ def gather_features(t: CropClassifierTraining) -> tuple[NDArray[np.float32], NDA
     rng = np.random.default_rng(t.seed)
     record: dict[str, Any] = {}
     xs, ys, gs = [], [], []
-    for s in real_samples(t.cwfid, t.skopje, t.folds, t.hold_out_fold, record):
-        x, y = sample_features(s, veg.segment(s.image_bgr), t.jitter_copies, rng)
-        xs.append(x)
-        ys.append(y)
-        gs.append(np.full(len(y), s.source))
+    if t.cwfid is not None or t.skopje is not None:
+        for s in real_samples(t.cwfid, t.skopje, t.folds, t.hold_out_fold, record):
+            x, y = sample_features(s, veg.segment(s.image_bgr), t.jitter_copies, rng)
+            xs.append(x)
+            ys.append(y)
+            gs.append(np.full(len(y), s.source))
+    if t.sim_weeding:
+        sx, sy, rec = sim_weeding_features(t.sim_weeding, t.crop.strip().casefold(), t.jitter_copies, rng)
+        xs += sx
+        ys += sy
+        gs += [np.full(len(y), "sim_weeding") for y in sy]
+        record.update(rec)
     if not xs:
-        raise InputError(None, "training plants (--cwfid or --skopje)", "none")
+        raise InputError(None, "training plants (--cwfid, --skopje or --sim-weeding)", "none")
     return np.concatenate(xs), np.concatenate(ys), np.concatenate(gs), record
 
 
@@ -167,11 +263,11 @@ def train_crop_classifier(t: CropClassifierTraining, command: str = "") -> Path:
     t0 = time.time()
     x, y, groups, record = gather_features(t)
     clf = fit_classifier(x, y, t, groups)
-    cfg = {k: v for k, v in asdict(t).items() if k not in ("out", "cwfid", "skopje")}
+    cfg = {k: v for k, v in asdict(t).items() if k not in ("out", "cwfid", "skopje", "sim_weeding", "crop")}
     provenance = {"command": command, "rowsight": __version__, "python": platform.python_version(),
                   "data": record, "plants": int(len(y) // (1 + t.jitter_copies)), "crop_fraction":
                   round(float(y.mean()), 4), "config": cfg, "train_seconds": round(time.time() - t0, 1)}
-    return export_classifier(clf, t.out, "carrot", provenance)
+    return export_classifier(clf, t.out, t.crop.strip().casefold(), provenance)
 
 
 __all__ = [
@@ -181,6 +277,9 @@ __all__ = [
     "fit_classifier",
     "gather_features",
     "jitter_boxes",
+    "parse_seeds",
+    "part_labels",
     "sample_features",
+    "sim_weeding_features",
     "train_crop_classifier",
 ]

@@ -78,6 +78,8 @@ def bar_chart(values: Mapping[str, float], title: str, ylabel: str, width: int =
         return f'<svg width="{width}" height="40"><text x="4" y="24">{html.escape(title)}: no data</text></svg>'
     vmax = max(max(values.values()), 1e-9)
     yt = _nice_ticks(0.0, vmax)
+    if yt[-1] <= 0:  # every value zero: a unit axis
+        yt = [0.0, 1.0]
     pw, ph = width - left - right, height - top - bottom
     n = len(values)
     bw = pw / n * 0.6

@@ -10,13 +10,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtri
 from scipy.stats import poisson
 
+from rowsight.core.arrays import frozen
 from rowsight.core.camera import Camera
 from rowsight.core.transforms import Pose2D
 from rowsight.sim.topdown.noise import hash2, hash_uniform
@@ -72,10 +72,6 @@ class RowLayout:
         return tuple(out)
 
 
-def _frozen(a: NDArray[Any]) -> NDArray[Any]:
-    a.setflags(write=False)
-    return a
-
 
 @dataclass(frozen=True, eq=False)
 class PlantTable:
@@ -121,7 +117,7 @@ class PlantTable:
             "row",
             "hull_m",
         ):
-            _frozen(np.asarray(getattr(self, name)))
+            frozen(np.asarray(getattr(self, name)))
 
     def __len__(self) -> int:
         return len(self.ids)
