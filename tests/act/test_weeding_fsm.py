@@ -74,9 +74,9 @@ def test_refinement_within_the_limit_is_used_and_a_larger_one_ignored(dx, used):
 
 
 def test_a_refined_point_the_jaws_cannot_reach_falls_back_to_the_planned_one():
-    # crop keep-out spans y in [0.33, 0.47]; jaws 20 mm: a point at y = 0.22 is clear, y = 0.315 is not; the
-    # planned point (0.4, 0.2) was checked by the plan, so the grasp happens there, never at the refused one
-    out, drv, claims, _, _ = _run(WristObservation("weed", (0.4, 0.315, 0.04)), GantryConfig(max_refine_m=0.2))
+    # crop keep-out (10 mm margin) spans y in [0.34, 0.46]; jaws 20 mm: y = 0.315 is refused; the planned point
+    # (0.4, 0.2) was checked by the plan, so the grasp happens there, never at the refused one
+    out, drv, claims, _, _ = _run(WristObservation("weed", (0.4, 0.325, 0.04)), GantryConfig(max_refine_m=0.2))
     assert out.state is State.DONE and out.refine_m == 0.0
     assert drv.grips[0].xyz_m[:2] == pytest.approx((0.4, 0.2)) and claims[0][1][:2] == pytest.approx((0.4, 0.2))
 

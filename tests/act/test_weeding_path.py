@@ -26,7 +26,7 @@ from tests.act.test_weeding_builders import (
     random_layout,
 )
 
-CFG = GantryConfig()
+CFG = GantryConfig(keep_out_margin_m=0.02)  # the geometry below is worked out with a 20 mm margin
 CROP = {"x": 0.40, "y": 0.40, "crop": True, "d": 0.10, "h": 0.12, "id": 1}  # keep-out [0.33, 0.47]², top 0.14
 BOXES = keep_outs(make_plants([CROP]), CFG)  # with the 20 mm jaws: [0.31, 0.49]²
 
@@ -142,7 +142,7 @@ def test_the_approach_height_keeps_the_jaws_clear_and_the_wrist_camera_in_range(
 @pytest.mark.parametrize(("layout", "bins"), [(free_weeds_layout, "back"), (free_weeds_layout, "side"),
                                               (random_layout, "back"), (random_layout, "side")])
 def test_the_estimate_is_the_simulated_clock_and_the_path_is_clear(tmp_path, layout, bins):
-    cfg = GantryConfig(bins=bins, path_sample_s=0.01)
+    cfg = GantryConfig(bins=bins, path_sample_s=0.01, keep_out_margin_m=0.02)
     plants = layout(6)
     plan = plan_picks(plants, cfg)
     assert plan.targets and not plan.path_problems

@@ -71,7 +71,7 @@ def test_a_crop_too_tall_to_pass_over_blocks_every_pick():
 
 
 def test_keep_out_box_and_travel_height():
-    cfg = GantryConfig()
+    cfg = GantryConfig(keep_out_margin_m=0.02)
     p = make_plants([CROP, {**CROP, "id": 2, "x": 0.1, "h": NAN}])
     a, b = keep_outs(p, cfg)
     assert a.lo[:2] == pytest.approx((0.33, 0.33)) and a.hi == pytest.approx((0.47, 0.47, 0.14))

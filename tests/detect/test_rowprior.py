@@ -155,3 +155,18 @@ def test_a_row_made_by_doubtful_plants_is_no_row() -> None:
     assert not fit.ok and "below 2" in fit.reason
     d = fit.decide(c, np.full(len(c), 0.05), p)
     assert d.is_crop.tolist() == (p >= 0.5).tolist() and (d.row == -1).all()
+
+
+@pytest.mark.parametrize(("x_m", "phase", "rescued"), [
+    (0.50, None, True),    # one spacing from the nearest crop: where a crop grows
+    (0.50, 0.25, True),
+    (0.625, None, True),   # one and a half spacings: any gap rescues without the phase check
+    (0.625, 0.25, False),  # ... but no crop grows there
+])
+def test_the_phase_check_rescues_only_at_a_crops_place(x_m: float, phase: float | None, rescued: bool) -> None:
+    xs = np.array([0.0, 0.25, 1.0, 1.25])  # rows at y = 0.2 and 0.45, 0.25 m spacing, crops at 0.5 and 0.75 missing
+    c = np.vstack([np.column_stack([xs, np.full(4, 0.2)]), np.column_stack([xs, np.full(4, 0.45)]), [[x_m, 0.2]]])
+    p = np.concatenate([np.full(8, 0.95), [0.15]])
+    fit = fit_rows(c, np.full(len(c), 0.06), p, unit="m", direction_hint=(1.0, 0.0))
+    d = fit.decide(c, np.full(len(c), 0.06), p, rescue_frac=0.4, rescue_floor=0.1, phase_frac=phase)
+    assert bool(d.rescued[-1]) is rescued and bool(d.is_crop[-1]) is rescued

@@ -47,8 +47,9 @@ detector:
   row_prior: true
   row_veto_frac: 2.5
   row_rescue_frac: 0.4
-  row_rescue_floor: 0.3
-  row_min_support: 2.0
+  row_rescue_floor: 0.1
+  row_phase_frac: 0.25
+  row_min_support: 1.5
   row_direction_hint: [1.0, 0.0]
   soil_model: quadratic
   soil_residual_m: 0.008
@@ -77,7 +78,7 @@ gantry:
   gripper_radius_m: 0.02
   min_plant_height_m: 0.015
   min_grasp_above_soil_m: 0.012
-  keep_out_margin_m: 0.02
+  keep_out_margin_m: 0.01
   unknown_crop_height_m: 0.2
   max_refine_m: 0.03
   wrist_capture_s: 0.3

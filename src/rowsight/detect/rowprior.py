@@ -249,7 +249,8 @@ class RowsFit:
         return np.argmin(np.stack([r.distances_px(c) for r in self.rows]), axis=0).astype(np.int64)
 
     def decide(self, centres: ArrayLike, sizes: ArrayLike, p_crop: ArrayLike, veto_frac: float = 2.0,
-               rescue_frac: float = 0.3, rescue_floor: float = 0.3) -> RowsDecision:
+               rescue_frac: float = 0.3, rescue_floor: float = 0.3, phase_frac: float | None = None
+               ) -> RowsDecision:
         """Crop decisions ``p_crop ≥ 0.5`` vetoed or rescued by the nearest row (see the module docstring).
 
         Args:
@@ -260,6 +261,9 @@ class RowsFit:
             veto_frac: A crop further than this many plant sizes from every row becomes a weed.
             rescue_frac: A weed within this many plant sizes of a row may become a crop.
             rescue_floor: Least crop probability of a rescued plant.
+            phase_frac: With a value, a weed is rescued only where the row's spacing puts a crop: its distance
+                along the row to the nearest crop within this fraction of a spacing of a whole number of
+                spacings (paper 002's cross-check against the planting scheme). ``None``: any gap.
         """
         c = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
         s = np.asarray(sizes, dtype=np.float64).reshape(-1)
@@ -287,6 +291,9 @@ class RowsFit:
             gap = np.min(np.abs(along[:, None] - along[mine][None, :]), axis=1) if mine.any() else \
                 np.full(len(p), np.inf)
             rescued[sel] &= gap[sel] >= 0.5 * spacing
+            if phase_frac is not None and mine.any():  # at the row's spacing from its crops: where a crop grows
+                off = np.abs(gap / spacing - np.round(gap / spacing))
+                rescued[sel] &= off[sel] <= phase_frac
         return RowsDecision((crop & ~vetoed) | rescued, vetoed, rescued, near, self)
 
 

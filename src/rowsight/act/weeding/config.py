@@ -60,7 +60,10 @@ class GantryConfig:
             ``min_grasp_above_soil_m`` plans grasps above the plant.
         min_grasp_above_soil_m: Lowest grasp height above the soil: a low weed is grasped here rather than
             at half its height (the jaw pads must not dig into the soil).
-        keep_out_margin_m: Clearance added on every side (and on top) of each crop's volume.
+        keep_out_margin_m: Clearance added on every side (and on top) of each crop's volume. With the jaws'
+            radius the tool's axis stays at least their sum from a crop's measured box; 10 mm was chosen on
+            the simulated tuning patches 100–109 (20 mm left 10 % more weeds in the field, no crop touched
+            either way). Raising it protects crops measured too small and leaves more weeds beside them.
         unknown_crop_height_m: Height assumed for a crop without depth (its keep-out still stands).
         max_refine_m: Largest xy correction of the pick point accepted from the wrist camera (paper: ~30 mm);
             a larger one is ignored (the wrist matched another plant) and the top camera's point is used.
@@ -98,7 +101,7 @@ class GantryConfig:
     gripper_radius_m: float = bounded(0.02, ge=0, le=0.2, unit="m")
     min_plant_height_m: float = bounded(0.015, ge=0, le=1.0, unit="m")
     min_grasp_above_soil_m: float = bounded(0.012, ge=0, le=0.5, unit="m")
-    keep_out_margin_m: float = bounded(0.02, ge=0, le=0.5, unit="m")
+    keep_out_margin_m: float = bounded(0.01, ge=0, le=0.5, unit="m")
     unknown_crop_height_m: float = bounded(0.20, gt=0, le=2.0, unit="m")
     max_refine_m: float = bounded(0.03, ge=0, le=0.5, unit="m")
     wrist_capture_s: float = bounded(0.3, ge=0, le=10.0, unit="s")
