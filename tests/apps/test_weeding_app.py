@@ -140,3 +140,38 @@ def test_cli_bad_input_is_one_line_and_exit_2(scene: Path, tmp_path: Path, args:
     assert out.returncode == 2, out.stdout + out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0]
+
+
+@pytest.mark.slow
+def test_killed_mid_patch_it_resumes_and_no_grasp_is_lost_or_repeated(scene: Path, tmp_path: Path):
+    import os
+    import signal
+    import time
+
+    from rowsight.io.weeding_run import GRASP_LOG
+
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "rowsight", "weed", str(scene), "--out", str(out), "--no-video"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        log = out / GRASP_LOG
+        if log.is_file() and log.read_text().count("\n") >= 1:
+            break
+        time.sleep(0.05)
+    if proc.poll() is not None:
+        pytest.skip("the run ended before it could be killed")
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / CYCLE_FILE).exists()
+    first = [json.loads(line)["plant_id"] for line in (out / GRASP_LOG).read_text().splitlines() if line.endswith("}")]
+    res = run_weeding(scene, out, video=False)
+    assert res.cycle is not None and res.cycle.resumed
+    rec = read_weeding_run(out)
+    ids = [g.plant_id for g in rec.grasps]
+    assert ids[: len(first)] == first, "the killed invocation's grasps are kept"
+    assert len(ids) == len(set(ids)), "no weed grasped twice"
+    from rowsight.act.ledger import open_ledger
+
+    with open_ledger(f"sqlite:///{out / 'ledger.db'}", read_only=True) as ledger:
+        assert ledger.check().ok

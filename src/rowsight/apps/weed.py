@@ -47,7 +47,14 @@ from rowsight.core.plants import Plants
 from rowsight.core.rgbd import RGBDImage
 from rowsight.core.transforms import Transform3D
 from rowsight.detect.rgbd import RGBDPlantDetector
-from rowsight.io.weeding_run import merge_with_previous, write_cycle, write_plan
+from rowsight.io.weeding_run import (
+    append_grasp,
+    forget_run,
+    merge_with_previous,
+    previous_end,
+    write_cycle,
+    write_plan,
+)
 from rowsight.io.weeding_scene import WeedingScene, read_scene
 
 Capture = Callable[[Transform3D], RGBDImage]
@@ -161,6 +168,36 @@ def _perceive(detector: RGBDPlantDetector, scene: WeedingScene) -> tuple[Plants,
     return plants, 1000.0 * (time.perf_counter() - t0)
 
 
+def _run_cycle(out_dir: Path, scene: WeedingScene, plants: Plants, plan: PickPlan, cfg: GantryConfig,
+               driver: Any, wrist: DetectorWristCheck, capture: Capture,
+               effect: Callable[[Any, tuple[float, float, float]], None] | None, ledger_url: str | None,
+               run_name: str | None, field_name: str | None) -> CycleResult:
+    """The cycle on the ledger, every grasp logged durably as it happens; writes ``cycle.json`` and ``path.csv``."""
+    url = ledger_url or f"sqlite:///{out_dir / 'ledger.db'}"
+    name, field = run_name or scene.path.name, field_name or f"patch/{scene.path.name}"
+    index = {t.plant_id: k for k, t in enumerate(plan.targets)}
+    try:
+        with open_ledger(url) as ledger:
+            if not any(r.name == name for r in ledger.runs(field)):
+                forget_run(out_dir)  # files of another run that used this folder
+            t0, done = previous_end(out_dir)
+
+            def on_grasp(target: Any, xyz: tuple[float, float, float]) -> None:
+                append_grasp(out_dir, {"target_id": index.get(target.plant_id, -1), "plant_id": target.plant_id,
+                                       "xyz_m": [float(v) for v in xyz], "t_s": t0 + driver.now_s(),
+                                       "invocation": done + 1})
+                if effect is not None:
+                    effect(target, xyz)
+
+            cycle = WeedingCycle(ledger, name, field, plan, driver, wrist, capture, cfg, plants=plants,
+                                 on_grasp=on_grasp).run()
+    finally:
+        driver.close()
+    cdoc, rows = merge_with_previous(out_dir, cycle_document(cycle, plan), cycle.path.tolist(), t0, done + 1)
+    write_cycle(out_dir, cdoc, rows)
+    return cycle
+
+
 def run_weeding(scene_path: str | Path, out: str | Path, *, config_path: str | Path | None = None,
                 settings: WeedingSettings | None = None, strategy: str = "optimised",
                 ledger_url: str | None = None, run_name: str | None = None, field_name: str | None = None,
@@ -234,19 +271,10 @@ def run_weeding(scene_path: str | Path, out: str | Path, *, config_path: str | P
         wrist_detector = RGBDPlantDetector(replace(det_cfg, row_prior=False))
         wrist = DetectorWristCheck(wrist_detector, plan.keep_outs, cfg.gripper_radius_m,
                                    min_grasp_above_soil_m=cfg.min_grasp_above_soil_m)
-        url = ledger_url or f"sqlite:///{out_dir / 'ledger.db'}"
-        name = run_name or scene.path.name
-        try:
-            with open_ledger(url) as ledger:
-                cycle = WeedingCycle(ledger, name, field_name or f"patch/{scene.path.name}", plan, driver, wrist,
-                                     capture, cfg, plants=plants, on_grasp=on_grasp).run()
-        finally:
-            driver.close()
+        cycle = _run_cycle(out_dir, scene, plants, plan, cfg, driver, wrist, capture, on_grasp, ledger_url,
+                           run_name, field_name)
         message = cycle.message
-        cdoc, rows = cycle_document(cycle, plan), cycle.path.tolist()
-        if cycle.resumed:
-            cdoc, rows = merge_with_previous(out_dir, cdoc, rows)
-        files.append(write_cycle(out_dir, cdoc, rows))
+        files.append(out_dir / "cycle.json")
     progress(3, 4)
     files += write_weeding_sinks(out_dir, scene, plants, doc, cycle, video=video)
     progress(4, 4)

@@ -12,8 +12,8 @@ from rowsight.cli.progress import progress_bar
 
 def weed(
     scene: Annotated[Path, typer.Argument(help="Scene folder (scene.json, top/rgb.png, top/depth.png).")],
-    out: Annotated[Path, typer.Option("--out", help="Run folder: plan.json, cycle.json, path.csv, overlay.png, "
-                                                    "cycle.mp4, report.html, ledger.db.")],
+    out: Annotated[Path, typer.Option("--out", help="Run folder: plan.json, cycle.json, path.csv, grasps.jsonl, "
+                                                    "overlay.png, cycle.mp4, report.html, ledger.db.")],
     config: Annotated[Path | None, typer.Option(help="YAML with detector: and gantry: keys "
                                                      "(defaults: rowsight/configs/weeding.yaml).")] = None,
     strategy: Annotated[str, typer.Option(help="Pick order and bins: paper (detection order, back bins), "

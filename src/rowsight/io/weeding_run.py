@@ -18,6 +18,10 @@
 
 ``RUN/path.csv`` — the tool tip's path, sampled in time: ``t_s,x_m,y_m,z_m,gripper_closed``.
 
+``RUN/grasps.jsonl`` — one line per closing of the jaws, appended and fsync'd as it happens
+(``{"target_id", "plant_id", "xyz_m", "t_s", "invocation"}``), so a process killed mid-patch loses none: a
+resumed run's ``cycle.json`` lists every grasp of every invocation from it.
+
 Positions are in the gantry frame (metres; origin at the workspace corner on the nominal soil plane, z up);
 times in seconds from the start of the cycle.
 """
@@ -37,7 +41,7 @@ from numpy.typing import NDArray
 from rowsight.core.errors import InputError
 from rowsight.core.files import write_text_atomic
 
-PLAN_FILE, CYCLE_FILE, PATH_FILE = "plan.json", "cycle.json", "path.csv"
+PLAN_FILE, CYCLE_FILE, PATH_FILE, GRASP_LOG = "plan.json", "cycle.json", "path.csv", "grasps.jsonl"
 PLAN_FORMAT, CYCLE_FORMAT, VERSION = "rowsight-weeding-plan", "rowsight-weeding-cycle", 1
 PATH_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "gripper_closed")
 
@@ -187,27 +191,78 @@ def write_cycle(run_dir: str | Path, cycle: Mapping[str, Any], path_rows: Sequen
     return run / CYCLE_FILE
 
 
-def merge_with_previous(run_dir: str | Path, cycle: Mapping[str, Any],
-                        path_rows: Sequence[Sequence[float]]) -> tuple[dict[str, Any], list[list[float]]]:
-    """A resumed run's cycle appended to the one already on disk (its times shifted past the earlier end).
+def previous_end(run_dir: str | Path) -> tuple[float, int]:
+    """Where earlier invocations of a run left off: ``(end time s, invocations)``.
 
-    The earlier invocation's grasps and path stay; this invocation's outcomes replace the earlier ones per
-    target (restored targets keep their state), ``total_s`` is the sum. Without an earlier ``cycle.json`` (the
-    earlier process was killed before writing it) *cycle* and *path_rows* are returned unchanged.
+    From ``cycle.json`` when the last invocation finished; else, after a crash, the latest logged grasp (a
+    lower bound of its end: its moves after that grasp were not recorded); ``(0, 0)`` for a fresh run.
     """
     run = Path(run_dir)
-    rows = [list(map(float, r)) for r in path_rows]
-    if not (run / CYCLE_FILE).is_file():
-        return dict(cycle), rows
-    prev = _load(run / CYCLE_FILE, CYCLE_FORMAT)
-    t0 = float(prev.get("total_s", 0.0))
+    if (run / CYCLE_FILE).is_file():
+        prev = _load(run / CYCLE_FILE, CYCLE_FORMAT)
+        return float(prev.get("total_s", 0.0)), int(prev.get("invocations", 1))
+    log = read_grasp_log(run)
+    if log:
+        return max(float(g["t_s"]) for g in log), max(int(g.get("invocation", 1)) for g in log)
+    return 0.0, 0
+
+
+def forget_run(run_dir: str | Path) -> None:
+    """Remove a finished or killed run's cycle files (a fresh run in the same folder starts clean)."""
+    for name in (CYCLE_FILE, PATH_FILE, GRASP_LOG):
+        (Path(run_dir) / name).unlink(missing_ok=True)
+
+
+def merge_with_previous(run_dir: str | Path, cycle: Mapping[str, Any], path_rows: Sequence[Sequence[float]],
+                        t0_s: float, invocation: int) -> tuple[dict[str, Any], list[list[float]]]:
+    """This invocation's cycle joined to the earlier ones of the run (times shifted by *t0_s*).
+
+    ``grasps`` are every line of ``grasps.jsonl`` (all invocations, killed ones included); ``total_s`` is
+    *t0_s* plus this invocation's; the earlier path rows stay in front of this invocation's (shifted).
+    """
+    run = Path(run_dir)
     merged = dict(cycle)
-    merged["grasps"] = list(prev.get("grasps", [])) + [{**g, "t_s": float(g["t_s"]) + t0} for g in cycle["grasps"]]
-    merged["total_s"] = t0 + float(cycle["total_s"])
-    merged["invocations"] = int(prev.get("invocations", 1)) + 1
-    _read_path(run / PATH_FILE)  # validates the header and the numbers
+    merged["grasps"] = read_grasp_log(run)
+    merged["total_s"] = t0_s + float(cycle["total_s"])
+    merged["invocations"] = invocation
     old_rows: list[list[float]] = []
-    if (run / PATH_FILE).is_file():  # all five columns, the gripper's included
-        with (run / PATH_FILE).open(newline="") as f:
+    if (run / PATH_FILE).is_file():
+        _read_path(run / PATH_FILE)  # validates the header and the numbers
+        with (run / PATH_FILE).open(newline="") as f:  # all five columns, the gripper's included
             old_rows = [[float(v) for v in r] for r in list(csv.reader(f))[1:] if r]
-    return merged, old_rows + [[r[0] + t0, *r[1:]] for r in rows]
+    return merged, old_rows + [[float(r[0]) + t0_s, *map(float, r[1:])] for r in path_rows]
+
+
+def append_grasp(run_dir: str | Path, record: Mapping[str, Any]) -> None:
+    """Append one grasp to ``grasps.jsonl`` and make it durable (flush and fsync) before returning."""
+    import os
+
+    path = Path(run_dir) / GRASP_LOG
+    with path.open("a", encoding="utf-8") as f:
+        f.write(json.dumps(dict(record)) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def read_grasp_log(run_dir: str | Path) -> list[dict[str, Any]]:
+    """Every grasp logged in ``grasps.jsonl`` (empty when there is none); a torn last line is ignored.
+
+    Raises:
+        InputError: A line before the last one that is not a grasp record.
+    """
+    path = Path(run_dir) / GRASP_LOG
+    if not path.is_file():
+        return []
+    lines = path.read_text(encoding="utf-8").splitlines()
+    out: list[dict[str, Any]] = []
+    for k, line in enumerate(lines):
+        try:
+            rec = json.loads(line)
+            _xyz(path, "grasps xyz_m", rec["xyz_m"])
+            float(rec["t_s"]), int(rec["plant_id"])
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            if k == len(lines) - 1:  # the write a crash cut short
+                break
+            raise InputError(path, "one grasp record per line", f"line {k + 1}: {line[:60]!r}") from None
+        out.append(rec)
+    return out
