@@ -47,7 +47,7 @@ def test_the_wrist_cases(rows, kind, keep_out):
 
 def test_a_refined_point_inside_a_crop_keep_out_is_flagged():
     box = KeepOut(1, (0.405, 0.35, -1.0), (0.50, 0.45, 0.15))
-    obs = DetectorWristCheck(FakeDetector(make_plants([{"x": 0.41, "y": 0.40}])), (box,), jaw_radius_m=0.02).check(
+    obs = DetectorWristCheck(FakeDetector(make_plants([{"x": 0.41, "y": 0.40}])), (box,)).check(
         TARGET, rgbd())
     assert obs.kind == "weed" and obs.overlaps_keep_out and "crop 1" in obs.reason
 

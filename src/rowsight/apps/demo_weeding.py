@@ -45,7 +45,7 @@ def run_weeding_demo(out: str | Path, seed: int = 0, progress: Progress = no_pro
     """Simulate, weed and score one patch into *out* (a fresh run: an earlier demo there is replaced)."""
     t0 = time.perf_counter()
     out_dir = Path(out)
-    for stale in ("ledger.db", "ledger.db-wal", "ledger.db-shm", "cycle.json", "path.csv"):
+    for stale in ("ledger.db", "ledger.db-wal", "ledger.db-shm"):  # a fresh run: the app then drops old cycle files
         (out_dir / stale).unlink(missing_ok=True)
     scene = out_dir / "scene"
     if scene.exists():

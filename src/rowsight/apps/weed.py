@@ -269,7 +269,7 @@ def run_weeding(scene_path: str | Path, out: str | Path, *, config_path: str | P
             raise InputError(out_dir / "plan.json", "a plan whose path clears every crop keep-out",
                              plan.path_problems[0])
         wrist_detector = RGBDPlantDetector(replace(det_cfg, row_prior=False))
-        wrist = DetectorWristCheck(wrist_detector, plan.keep_outs, cfg.gripper_radius_m,
+        wrist = DetectorWristCheck(wrist_detector, plan.keep_outs,
                                    min_grasp_above_soil_m=cfg.min_grasp_above_soil_m)
         cycle = _run_cycle(out_dir, scene, plants, plan, cfg, driver, wrist, capture, on_grasp, ledger_url,
                            run_name, field_name)

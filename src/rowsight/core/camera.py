@@ -95,6 +95,27 @@ class CameraIntrinsics:
         """``(width_px, height_px)``."""
         return (self.width_px, self.height_px)
 
+    @cached_property
+    def pixel_rays(self) -> NDArray[np.float64]:
+        """Normalised image coordinates ``(H·W, 2)`` (x/z, y/z) of every pixel centre, row-major, undistorted.
+
+        Computed once per intrinsics and shared by every :class:`Camera` made from them (a wrist camera at
+        each capture pose, for example); read-only.
+        """
+        vv, uu = np.mgrid[0:self.height_px, 0:self.width_px]
+        xn = self.normalise(np.column_stack([uu.ravel(), vv.ravel()]))
+        xn.setflags(write=False)
+        return xn
+
+    def normalise(self, uv_px: ArrayLike) -> NDArray[np.float64]:
+        """Distorted pixels ``(N, 2)`` → normalised image coordinates ``(N, 2)`` (x/z, y/z)."""
+        uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+        if len(uv) == 0:
+            return np.zeros((0, 2))
+        if self.has_distortion:
+            return cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, self.dist_array).reshape(-1, 2)
+        return np.column_stack([(uv[:, 0] - self.cx_px) / self.fx_px, (uv[:, 1] - self.cy_px) / self.fy_px])
+
     def scaled(self, factor: float) -> CameraIntrinsics:
         """Intrinsics of the same camera with images resized by *factor* (distortion unchanged)."""
         return CameraIntrinsics(
@@ -245,13 +266,7 @@ class Camera:
 
     def undistort_pixels(self, uv_px: ArrayLike) -> NDArray[np.float64]:
         """Distorted pixels ``(N, 2)`` → normalised image coordinates ``(N, 2)`` (x/z, y/z)."""
-        uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
-        k = self.intrinsics
-        if len(uv) == 0:
-            return np.zeros((0, 2))
-        if k.has_distortion:
-            return cv2.undistortPoints(uv.reshape(-1, 1, 2), self._K, k.dist_array).reshape(-1, 2)
-        return np.column_stack([(uv[:, 0] - k.cx_px) / k.fx_px, (uv[:, 1] - k.cy_px) / k.fy_px])
+        return self.intrinsics.normalise(uv_px)
 
     @cached_property
     def _H_inv(self) -> NDArray[np.float64]:
@@ -307,17 +322,11 @@ class Camera:
         if d.shape != (h, w):
             raise CalibrationError(None, f"a depth image of the camera's size {w}x{h} px",
                                    f"shape {d.shape}")
-        xn = self._pixel_rays
+        xn = self.intrinsics.pixel_rays
         z = np.where(np.isfinite(d) & (d > 0), d, np.nan).reshape(-1, 1)
         pc = np.concatenate([xn * z, z], axis=1)
         return self.T_robot_camera.apply(pc).reshape(h, w, 3)
 
-    @cached_property
-    def _pixel_rays(self) -> NDArray[np.float64]:
-        """Normalised image coordinates ``(H·W, 2)`` of every pixel centre (undistorted once per camera)."""
-        w, h = self.intrinsics.size
-        vv, uu = np.mgrid[0:h, 0:w]
-        return self.undistort_pixels(np.column_stack([uu.ravel(), vv.ravel()]))
 
     def ground_homography(self) -> NDArray[np.float64]:
         """3×3 homography mapping ground ``(x_robot_m, y_robot_m, 1)`` to undistorted pixels."""

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.errors import InputError
-from rowsight.io.weeding_run import WeedingRunRecord, read_weeding_run
+from rowsight.io.weeding_run import RunPlant, WeedingRunRecord, read_weeding_run
 from rowsight.io.weeding_scene import GroundTruthPlant, plant_at_grasp, read_scene
 
 #: Floors of issue 10 (simulation, seeds not tuned on).
@@ -72,12 +72,21 @@ class WeedingEval:
     weeds_per_min: float
     damaged_crop_ids: tuple[int, ...] = ()
     missed_weed_ids: tuple[int, ...] = ()
-    floors: dict[str, bool] = field(default_factory=dict)
+
+    @property
+    def floors(self) -> dict[str, bool]:
+        """Each floor of :data:`FLOORS`: met (a NaN, e.g. no cycle, never meets one)."""
+        out = {}
+        for key, (op, bound) in FLOORS.items():
+            v = getattr(self, key)
+            out[key] = bool(math.isfinite(v) and (v <= bound if op == "<=" else v >= bound))
+        return out
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["damaged_crop_ids"] = list(self.damaged_crop_ids)
         d["missed_weed_ids"] = list(self.missed_weed_ids)
+        d["floors"] = self.floors
         return d
 
 
@@ -90,13 +99,13 @@ def _inside(p: GroundTruthPlant, patch_m: tuple[float, float]) -> bool:
     return 0.0 <= x <= patch_m[0] and 0.0 <= y <= patch_m[1]
 
 
-def _match(run: WeedingRunRecord, gt: Sequence[GroundTruthPlant], tolerance_m: float) -> NDArray[np.int64]:
+def _match(plants: Sequence[RunPlant], gt: Sequence[GroundTruthPlant], tolerance_m: float) -> NDArray[np.int64]:
     """Index into *gt* matched by each run plant, −1 for none."""
-    if not gt or not run.plants:
-        return np.full(len(run.plants), -1, dtype=np.int64)
+    if not gt or not plants:
+        return np.full(len(plants), -1, dtype=np.int64)
     stems = np.array([p.stem_xy_m for p in gt], dtype=np.float64)
     radii = np.array([p.radius_m for p in gt], dtype=np.float64)
-    xy = np.array([p.xyz_m[:2] for p in run.plants], dtype=np.float64)
+    xy = np.array([p.xyz_m[:2] for p in plants], dtype=np.float64)
     d = np.linalg.norm(xy[:, None, :] - stems[None, :, :], axis=2)
     # nearest by distance relative to the reach of each plant, so a small weed beside a big crop is found
     rel = d / (radii + tolerance_m)[None, :]
@@ -153,9 +162,7 @@ def evaluate_weeding(scene_dir: str | Path, run_dir: str | Path, *, match_tolera
     crops = [p for p in gt if p.plant_class == "crop"]
     weeds = [p for p in gt if p.plant_class == "weed"]
     in_ws = [p for p in run.plants if 0.0 <= p.xyz_m[0] <= patch[0] and 0.0 <= p.xyz_m[1] <= patch[1]]
-    view = WeedingRunRecord(run.path, tuple(in_ws), run.excluded, run.grasps, run.path_txyz, run.total_s,
-                            run.states, run.message)
-    match = _match(view, gt, match_tolerance_m)
+    match = _match(in_ws, gt, match_tolerance_m)
     matched_by: dict[int, list[str]] = {}
     for k, j in enumerate(match):
         if j >= 0:
@@ -169,7 +176,7 @@ def evaluate_weeding(scene_dir: str | Path, run_dir: str | Path, *, match_tolera
     reachable = [w for w in weeds if w.height_m >= min_pick_height_m]
     damaged = sorted(c.id for c in crops if c.id in pulled or _brushed(run.path_txyz, c, canopy_margin_m))
     minutes = run.total_s / 60.0
-    ev = WeedingEval(
+    return WeedingEval(
         crops=len(crops), weeds=len(weeds), weeds_reachable=len(reachable), detections=len(in_ws),
         false_positives=int(np.sum(match < 0)),
         extra_fragments=sum(len(v) - 1 for v in matched_by.values()),
@@ -185,13 +192,3 @@ def evaluate_weeding(scene_dir: str | Path, run_dir: str | Path, *, match_tolera
         cycle_s=run.total_s, weeds_per_min=len(weeds_pulled) / minutes if minutes > 0 else math.nan,
         damaged_crop_ids=tuple(damaged), missed_weed_ids=tuple(sorted(w.id for w in weeds if w.id not in pulled)),
     )
-    return _with_floors(ev)
-
-
-def _with_floors(ev: WeedingEval) -> WeedingEval:
-    floors = {}
-    for key, (op, bound) in FLOORS.items():
-        v = getattr(ev, key)
-        floors[key] = bool(math.isfinite(v) and (v <= bound if op == "<=" else v >= bound))
-    return WeedingEval(**{**asdict(ev), "damaged_crop_ids": ev.damaged_crop_ids,
-                          "missed_weed_ids": ev.missed_weed_ids, "floors": floors})

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.errors import InputError
 from rowsight.core.files import write_text_atomic
+from rowsight.io.weeding_scene import read_json
 
 PLAN_FILE, CYCLE_FILE, PATH_FILE, GRASP_LOG = "plan.json", "cycle.json", "path.csv", "grasps.jsonl"
 PLAN_FORMAT, CYCLE_FORMAT, VERSION = "rowsight-weeding-plan", "rowsight-weeding-cycle", 1
@@ -94,12 +95,7 @@ class WeedingRunRecord:
 
 
 def _load(path: Path, fmt: str) -> dict[str, Any]:
-    if not path.is_file():
-        raise InputError(path, f"a {fmt} file (written by rowsight weed)", "no such file")
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(path, "JSON", f"unreadable ({type(exc).__name__})") from None
+    data = read_json(path, f"a {fmt} file (written by rowsight weed)")
     if not isinstance(data, dict) or data.get("format") != fmt:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise InputError(path, f"format {fmt!r}", repr(got))
@@ -136,18 +132,19 @@ def _plants(path: Path, data: Mapping[str, Any]) -> tuple[RunPlant, ...]:
 
 
 def _read_path(path: Path) -> NDArray[np.float64]:
+    """``path.csv``'s rows ``(N, 5)`` ``(t_s, x, y, z, gripper_closed)``; ``(0, 5)`` when there is none."""
     if not path.is_file():
-        return np.zeros((0, 4))
+        return np.zeros((0, 5))
     with path.open(newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         if header is None or tuple(header) != PATH_COLUMNS:
             raise InputError(path, f"columns {','.join(PATH_COLUMNS)}", ",".join(header or []))
         try:
-            rows = [[float(v) for v in r[:4]] for r in reader if r]
+            rows = [[float(v) for v in r[:5]] for r in reader if r]
         except ValueError as exc:
             raise InputError(path, "numbers", str(exc)) from None
-    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 5)
 
 
 def read_weeding_run(run_dir: str | Path) -> WeedingRunRecord:
@@ -171,7 +168,8 @@ def read_weeding_run(run_dir: str | Path) -> WeedingRunRecord:
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(run / CYCLE_FILE, "grasps, targets and total_s", repr(exc)) from None
         message = str(cyc.get("message", ""))
-    return WeedingRunRecord(run, plants, excluded, grasps, _read_path(run / PATH_FILE), total_s, states, message)
+    return WeedingRunRecord(run, plants, excluded, grasps, _read_path(run / PATH_FILE)[:, :4], total_s, states,
+                            message)
 
 
 def write_plan(run_dir: str | Path, plan: Mapping[str, Any]) -> Path:
@@ -225,11 +223,7 @@ def merge_with_previous(run_dir: str | Path, cycle: Mapping[str, Any], path_rows
     merged["grasps"] = read_grasp_log(run)
     merged["total_s"] = t0_s + float(cycle["total_s"])
     merged["invocations"] = invocation
-    old_rows: list[list[float]] = []
-    if (run / PATH_FILE).is_file():
-        _read_path(run / PATH_FILE)  # validates the header and the numbers
-        with (run / PATH_FILE).open(newline="") as f:  # all five columns, the gripper's included
-            old_rows = [[float(v) for v in r] for r in list(csv.reader(f))[1:] if r]
+    old_rows = _read_path(run / PATH_FILE).tolist()  # all five columns, the gripper's included
     return merged, old_rows + [[float(r[0]) + t0_s, *map(float, r[1:])] for r in path_rows]
 
 

@@ -185,7 +185,8 @@ class WeedingScene:
 
 
 # ----------------------------------------------------------------------------------------------- reading
-def _json(path: Path, what: str) -> Any:
+def read_json(path: Path, what: str) -> Any:
+    """A JSON file of at most :data:`MAX_JSON_BYTES`; every failure is one :class:`InputError` naming *path*."""
     try:
         text = read_text_limited(path, MAX_JSON_BYTES)
     except FileNotFoundError:
@@ -266,7 +267,7 @@ def _image(path: Path, what: str, dtype: type, channels: int, size: tuple[int, i
 
 
 def _plants(path: Path) -> tuple[GroundTruthPlant, ...]:
-    doc = _json(path, "a JSON list of plants")
+    doc = read_json(path, "a JSON list of plants")
     if not isinstance(doc, list):
         raise InputError(path, "a JSON list of plants", type(doc).__name__)
     out: list[GroundTruthPlant] = []
@@ -321,7 +322,7 @@ def read_scene(path: str | Path) -> WeedingScene:
     p = Path(path)
     folder = p.parent if p.name == "scene.json" else p
     src = folder / "scene.json"
-    doc = _json(src, f"a {FORMAT} scene.json")
+    doc = read_json(src, f"a {FORMAT} scene.json")
     if not isinstance(doc, Mapping) or doc.get("format") != FORMAT:
         got = repr(doc.get("format"))[:60] if isinstance(doc, Mapping) else type(doc).__name__
         raise InputError(src, f"format '{FORMAT}'", got)

@@ -212,7 +212,7 @@ class TargetMachine:
         # the plan checked: grasping there is safe (at worst it closes on air beside the weed)
         if not self.config.in_workspace(point[0], point[1]):
             return planned, ""
-        if check_target(point, 0.0, self._za, self.config, self.keep_outs) is not None or point[2] >= self._za:
+        if check_target(point, self._za, self.config, self.keep_outs) is not None or point[2] >= self._za:
             return planned, ""
         hop = self.motion.move((planned[0], planned[1], self._za), (point[0], point[1], self._za))
         if not move_clear(hop, self.keep_outs, self.config, 0.0):

@@ -206,15 +206,14 @@ def path_conflicts(points: ArrayLike, boxes: tuple[KeepOut, ...], tool_radius_m:
     return out
 
 
-def check_target(xyz: tuple[float, float, float], radius_m: float, travel_z: float, config: GantryConfig,
+def check_target(xyz: tuple[float, float, float], travel_z: float, config: GantryConfig,
                  boxes: tuple[KeepOut, ...]) -> Exclusion | None:
-    """Why a pick at *xyz* (a weed of ground radius *radius_m*) is refused, or ``None`` when it is fine.
+    """Why a pick at *xyz* is refused, or ``None`` when it is fine.
 
     Tests the z travel, the pick point against every crop's keep-out footprint (a base under a canopy),
     and the tool's descent from *travel_z* to the pick point against every keep-out (the jaws' radius included).
     A weed whose leaves only spread towards a crop is picked when its base and the descent are clear: the
-    jaws close on the base and pull straight up. *radius_m* (the weed's ground radius) does not change the
-    decision. The plant id of the result is -1 (the caller's to fill in).
+    jaws close on the base and pull straight up. The plant id of the result is -1 (the caller's to fill in).
     """
     x, y, z = xyz
     if not config.z_min_m <= z <= config.z_max_m:
@@ -255,7 +254,7 @@ def select_targets(plants: Plants, config: GantryConfig, boxes: tuple[KeepOut, .
             excluded.append(Exclusion(pid, "travel_blocked", f"crop {tallest.plant_id} is too tall to pass over "
                                       f"({tallest.hi[2]:.3f} m with margin > z travel {config.z_max_m:g} m)"))
         else:
-            bad = check_target((x, y, z), r, travel_z, config, boxes)
+            bad = check_target((x, y, z), travel_z, config, boxes)
             if bad is not None:
                 excluded.append(Exclusion(pid, bad.code, bad.reason))
             else:

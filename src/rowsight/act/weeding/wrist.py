@@ -43,7 +43,6 @@ class DetectorWristCheck:
     Args:
         detector: Finds and classifies the plants of a wrist image.
         keep_outs: The crops' volumes from the plan.
-        jaw_radius_m: Half-width of the open jaws (kept for callers; the descent is the state machine's check).
         match_radius_m: Largest distance from the planned point to the matched plant's centre. Raising it
             matches further plants (and risks matching a neighbour).
         min_height_ratio: The wrist's pick height replaces the plan's only when it measured the plant at least
@@ -51,12 +50,11 @@ class DetectorWristCheck:
         min_grasp_above_soil_m: Lowest grasp above the soil (``GantryConfig.min_grasp_above_soil_m``).
     """
 
-    def __init__(self, detector: RGBDDetectorLike, keep_outs: Sequence[KeepOut], jaw_radius_m: float = 0.02,
-                 match_radius_m: float = 0.04, min_height_ratio: float = 0.6,
+    def __init__(self, detector: RGBDDetectorLike, keep_outs: Sequence[KeepOut], match_radius_m: float = 0.04,
+                 min_height_ratio: float = 0.6,
                  min_grasp_above_soil_m: float = 0.0) -> None:
         self.detector = detector
         self.keep_outs = tuple(keep_outs)
-        self.jaw_radius_m = float(jaw_radius_m)
         self.match_radius_m = float(match_radius_m)
         self.min_height_ratio = float(min_height_ratio)
         self.min_grasp_above_soil_m = float(min_grasp_above_soil_m)
