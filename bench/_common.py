@@ -23,3 +23,12 @@ def parse_sets(items: list[str]) -> dict[str, object]:
     from rowsight.core.config import parse_key_values
 
     return parse_key_values(items, "--set")
+
+
+def seeds_arg(text: str) -> list[int]:
+    """``"0-29"``, ``"3"`` or ``"0-4,10,20-22"`` → the seeds (an argparse ``type``)."""
+    out: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+    return out

@@ -152,6 +152,16 @@ SECTIONS: tuple[Section, ...] = (
         "sim_weeding_perception.md",
     ),
     Section(
+        "Fertilizing: the whole pipeline on simulated strips (paper 001)",
+        "python bench/sim_fertilize.py --seeds 0-29 --scenes /tmp/fscenes --json bench/results/sim_fertilize.json "
+        "--markdown bench/results/sim_fertilize.md",
+        "`rowsight simulate strips --seed N --frames 8` (the tilted camera's height, pitch, roll and distortion, "
+        "palettes, plant shapes and light drawn from the seed), then the CLI `rowsight fertilize SCENE --threads 1` "
+        "in a child process pinned to one CPU, then `rowsight eval fertilize`, per report seed (0–29). The "
+        "characterizer's settings and the NDVI threshold were chosen on seeds 100–119.",
+        "sim_fertilize.md",
+    ),
+    Section(
         "Real depth frames (no labels)",
         "taskset -c 0 python bench/real_depth.py --ofa ../shared/data/ofa_depth --lettuce "
         "../shared/data/lettuce_rgbd --json bench/results/real_depth.json --markdown bench/results/real_depth.md "
@@ -159,6 +169,15 @@ SECTIONS: tuple[Section, ...] = (
         "The depth path (soil surface fit, heights above it, plants from depth alone) on OpenFieldAutomation's "
         "metric ToF frames over weedy soil and on the lettuce tray's depth; pictures for the Apache-2.0 set only.",
         "real_depth.md",
+    ),
+    Section(
+        "Plant centre and canopy radius on real images (lettuce tray with depth, CWFID polygons)",
+        "python bench/real_characterize.py --data ../shared/data --out /tmp/realchar "
+        "--json bench/results/real_characterize.json --markdown bench/results/real_characterize.md",
+        "The fertilization characterizer (`PlantCharacterizer`, defaults; nothing tuned on either set) on the "
+        "lettuce tray, with the camera's height and tilt recovered from its depth, and on CWFID's annotated "
+        "plants, with radius and centre errors relative to each polygon's radius (the camera's scale assumed).",
+        "real_characterize.md",
     ),
     Section(
         "Detector speed",
@@ -329,12 +348,28 @@ def _golden_rows() -> list[str]:
             f"{sum(m['duplicates'] for m in fm)} | lettucetrack, sort in the same file |"]
 
 
+def _fertilize_rows(d: dict[str, Any]) -> list[str]:
+    s = d["summary"]
+    f = {k: v for k, v in s["floors"].items()}
+
+    def wm(k: str, fmt: str = "{:.2f}") -> str:
+        return f"{fmt.format(s[k]['worst'])} / {fmt.format(s[k]['median'])}"
+
+    met = ", ".join(f"{k} {'met' if v[3] else 'not met'}" for k, v in f.items())
+    return [f"| Fertilizing in simulation: tilted camera, 4 classes, arm (30 strips never tuned on) | "
+            f"{len(d['rows'])} | class accuracy {wm('class_accuracy', '{:.3f}')}, e_R {wm('e_R_pct')} %, e_X "
+            f"{wm('e_X_pct')} %, e_Y {wm('e_Y_pct')} %, {wm('ms_per_frame', '{:.0f}')} ms/frame on one core "
+            f"({met}); plants treated twice {s['treated_twice']} | the paper: accuracy 0.905, errors < 3 %, "
+            f"920 ms; decoding the frames {s['decode_ms']['median']:.0f} ms |"]
+
+
 def readme_block() -> str:
     """The README's results table, from the benches' JSON outputs."""
     rows: list[str] = []
     for name, fn in (("lettucemot.json", _lettucemot_rows), ("sim_tracking.json", _sim_rows),
                      ("spray_eval.json", _spray_rows), ("cwfid.json", _cwfid_rows),
-                     ("spray_speed.json", _spray_speed_rows), ("learned_detector.json", _learned_rows)):
+                     ("spray_speed.json", _spray_speed_rows), ("learned_detector.json", _learned_rows),
+                     ("sim_fertilize.json", _fertilize_rows)):
         d = _load(name)
         if d is not None:
             rows += fn(d)

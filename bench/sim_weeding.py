@@ -27,16 +27,12 @@ from rowsight.apps.simulate import simulate_weeding_scene
 from rowsight.apps.weed import run_weeding
 from rowsight.eval.weeding import FLOORS, evaluate_weeding
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import seeds_arg
+
 KEYS = ("plants_detected_pct", "crops_identified_pct", "weeds_identified_pct", "weed_overestimation_pct",
         "weeds_picked_pct", "weeds_picked_reachable_pct", "crops_damaged_pct", "weeds_per_min")
-
-
-def seeds_arg(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        out += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
-    return out
 
 
 def one_seed(seed: int, work: Path, strategy: str) -> dict[str, Any]:

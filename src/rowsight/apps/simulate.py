@@ -13,6 +13,7 @@ from rowsight.sim.registry import SIMULATORS
 from rowsight.sim.topdown import describe_look, random_look, write_sequence
 
 if TYPE_CHECKING:
+    from rowsight.sim.strips import StripsSceneConfig
     from rowsight.sim.weeding import WeedingSceneConfig
 
 
@@ -103,3 +104,45 @@ def simulate_weeding_scene(
     lux = f"{scene.illuminance_lux:,.0f} lx" if scene.illuminance_lux is not None else "unknown light"
     return (f"weeding scene seed {seed}: {crops} crops and {len(weeds)} weeds in the workspace "
             f"({fragmenting} fragmenting weeds), {len(gt) - len(inside)} plants around it, {lux} → {scene.path}")
+
+
+def simulate_strips_scene(
+    out: str | Path,
+    seed: int = 0,
+    frames: int | None = None,
+    depth: bool = True,
+    config_path: str | Path | None = None,
+    config: StripsSceneConfig | None = None,
+    progress: Progress = no_progress,
+) -> str:
+    """Simulate and write a strip-cropping scene folder (paper 001's tilted camera); returns a one-line summary.
+
+    Args:
+        out: Scene folder (see :mod:`rowsight.io.strips_scene`).
+        seed: Random seed (same seed and arguments, byte-identical files).
+        frames: Stops to render (default: the config's, 12).
+        depth: Write depth images (``False``: ``--no-depth``).
+        config_path: YAML file with ``StripsSceneConfig`` keys.
+        config: A ``StripsSceneConfig`` (instead of *config_path*).
+        progress: Called with ``(frames written, total)``.
+
+    Raises:
+        InputError: A negative seed or a frame count outside 1..500.
+        ConfigError: A bad config file (unknown key, value out of range), naming the file and key.
+    """
+    from rowsight.sim.strips import StripsSceneConfig, simulate_strips
+
+    if seed < 0:
+        raise InputError("--seed", "a non-negative integer", repr(seed))
+    if frames is not None and not 1 <= frames <= 500:
+        raise InputError("--frames", "a frame count in 1..500", repr(frames))
+    cfg = config if config is not None else StripsSceneConfig.from_file(config_path)
+    scene = simulate_strips(seed, cfg, out=out, frames=frames, depth=depth, progress=progress)
+    gt = scene.gt_plants
+    small = sum(p.plant_class.startswith("small_") for p in gt)
+    red = sum(p.species == "red_cabbage" for p in gt)
+    needy = sum(p.needs_fertilizer for p in gt)
+    strips = len(scene.meta.get("strips") or ())
+    lux = f"{scene.illuminance_lux:,.0f} lx" if scene.illuminance_lux is not None else "unknown light"
+    return (f"strips scene seed {seed}: {len(scene.frames)} frames, {strips} strips, {len(gt)} cabbages "
+            f"({red} red, {small} small, {needy} needing fertilizer), {lux} → {scene.path}")

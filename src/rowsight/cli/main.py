@@ -14,6 +14,7 @@ from typing import Annotated
 
 import typer
 
+from rowsight.cli.fertilize import eval_fertilize, fertilize
 from rowsight.cli.progress import progress_bar
 from rowsight.cli.train import train_app
 from rowsight.cli.weeding import eval_weeding, weed
@@ -35,6 +36,8 @@ app.add_typer(ledger_app, name="ledger")
 app.add_typer(train_app, name="train")
 app.command("weed")(weed)
 eval_app.command("weeding")(eval_weeding)
+app.command("fertilize")(fertilize)
+eval_app.command("fertilize")(eval_fertilize)
 
 _STATE = {"debug": False}
 
@@ -129,6 +132,27 @@ def simulate_weeding(
     from rowsight.apps.simulate import simulate_weeding_scene
 
     _echo(simulate_weeding_scene(out, seed=seed, config_path=config))
+
+
+@simulate_app.command("strips")
+def simulate_strips(
+    out: Annotated[Path, typer.Option("--out", help="Output scene folder (scene.json, calib.yaml, rgb/, nir/, red/, "
+                                                    "depth/, ms_map/, gt/).")],
+    seed: Annotated[int, typer.Option(help="Random seed; the same seed gives byte-identical files.")] = 0,
+    frames: Annotated[int | None, typer.Option(help="Stops to render (default 12).")] = None,
+    no_depth: Annotated[bool, typer.Option("--no-depth", help="Leave the depth images out.")] = False,
+    config: Annotated[Path | None, typer.Option(help="YAML file with StripsSceneConfig keys.")] = None,
+) -> None:
+    """Render a strip-cropping scene (green and red cabbage, tilted camera, NIR and red bands, NDVI map, ground truth).
+
+    Example: rowsight simulate strips --seed 3 --frames 12 --out runs/strips3
+    """
+    from rowsight.apps.simulate import simulate_strips_scene
+
+    with progress_bar("simulating") as progress:
+        summary = simulate_strips_scene(out, seed=seed, frames=frames, depth=not no_depth, config_path=config,
+                                        progress=progress)
+    _echo(summary)
 
 
 #: Command-line flags of detector options (for one-line refusals naming the flag).
@@ -389,11 +413,21 @@ def demo(
     frames: Annotated[int | None, typer.Option(help="Frames to simulate (default: the full scenario).")] = None,
     seed: Annotated[int, typer.Option(help="Simulator seed.")] = 0,
     app_name: Annotated[str, typer.Option(
-        "--app", help="spray (spray once on a back-and-forth run) or weeding (one gantry patch: RGB-D perception, "
-                      "picks, cycle).")] = "spray",
+        "--app", help="spray (spray once on a back-and-forth run), weeding (one gantry patch: RGB-D perception, "
+                      "picks, cycle) or fertilize (a strip through the tilted camera: characterisation, NDVI, "
+                      "cone paths, the arm).")] = "spray",
 ) -> None:
-    """Simulate a run end to end and write its video, report.html and metrics.json (--app spray or weeding)."""
+    """Simulate a run end to end and write its video, report.html and metrics.json (--app spray, weeding or
+    fertilize)."""
     from rowsight.core.errors import InputError
+
+    if app_name == "fertilize":
+        from rowsight.apps.demo_fertilize import run_fertilize_demo
+
+        with progress_bar("fertilize demo") as progress:
+            fres = run_fertilize_demo(out, seed=seed, frames=frames, progress=progress)
+        _echo(fres.summary())
+        return
 
     if app_name == "weeding":
         from rowsight.apps.demo_weeding import run_weeding_demo
@@ -403,7 +437,7 @@ def demo(
         _echo(wres.summary())
         return
     if app_name != "spray":
-        raise InputError("--app", "spray or weeding", repr(app_name))
+        raise InputError("--app", "spray, weeding or fertilize", repr(app_name))
     from rowsight.apps.demo import run_demo
 
     with progress_bar("demo") as progress:

@@ -14,6 +14,7 @@ import os
 import re
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -282,3 +283,32 @@ class MotSequenceSource(ImageFolderSource):
             log.warning("%s: seqinfo.ini says %dx%d px, the first image %s is %dx%d px; "
                         "using the images' size",
                         self.path, self.seqinfo.width_px, self.seqinfo.height_px, name, *size)
+
+
+def read_raster(path: Path, what: str, dtype: type, channels: int, size: tuple[int, int] | None,
+                size_source: str = "the camera's") -> NDArray[Any]:
+    """An image read unchanged (8- or 16-bit, 1 or 3 channels) and checked: its dtype, channels and size.
+
+    Args:
+        path: The file.
+        what: What it should be (for the error: ``"a uint16 depth image"``).
+        dtype: Expected dtype (``np.uint8``, ``np.uint16``).
+        channels: Expected channels (1 or 3; OpenCV's BGR order for 3).
+        size: Expected ``(width, height)`` in pixels, or ``None`` for any.
+        size_source: Where the expected size comes from (for the error).
+
+    Raises:
+        InputError: No such file, not decodable, another dtype, channel count or size (one line).
+    """
+    if not path.is_file():
+        raise InputError(path, what, "no such file")
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InputError(path, what, "a file OpenCV cannot decode")
+    ch = 1 if img.ndim == 2 else img.shape[2]
+    if img.dtype != dtype or ch != channels:
+        raise InputError(path, what, f"{img.dtype} with {ch} channel(s)")
+    if size is not None and (img.shape[1], img.shape[0]) != size:
+        raise InputError(path, f"{what} of {size_source} {size[0]}x{size[1]} px", f"{img.shape[1]}x{img.shape[0]} px")
+    return img
+

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.errors import InputError
 from rowsight.core.files import write_text_atomic
-from rowsight.io.weeding_scene import read_json
+from rowsight.io.jsonfiles import read_json
 
 PLAN_FILE, CYCLE_FILE, PATH_FILE, GRASP_LOG = "plan.json", "cycle.json", "path.csv", "grasps.jsonl"
 PLAN_FORMAT, CYCLE_FORMAT, VERSION = "rowsight-weeding-plan", "rowsight-weeding-cycle", 1

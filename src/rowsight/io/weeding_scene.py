@@ -36,16 +36,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rowsight.core.camera import Camera, CameraIntrinsics
-from rowsight.core.config import YamlLimitError, read_text_limited
 from rowsight.core.errors import InputError
 from rowsight.core.files import write_text_atomic
 from rowsight.core.rgbd import RGBDImage
 from rowsight.core.transforms import Transform3D
+from rowsight.io.images import read_raster
+from rowsight.io.jsonfiles import read_json, read_scene_header
 
 FORMAT = "rowsight-weeding-scene"
 VERSION = 1
-#: Largest scene.json / plants.json read, bytes.
-MAX_JSON_BYTES = 8 * 1024 * 1024
 #: Classes in ``gt/classes.png``.
 SOIL_CLASS, WEED_CLASS, CROP_CLASS = 0, 1, 2
 #: The grasp rule's lowest grasp above the soil: the jaws close on stems and leaf bases from here up, metres.
@@ -185,22 +184,6 @@ class WeedingScene:
 
 
 # ----------------------------------------------------------------------------------------------- reading
-def read_json(path: Path, what: str) -> Any:
-    """A JSON file of at most :data:`MAX_JSON_BYTES`; every failure is one :class:`InputError` naming *path*."""
-    try:
-        text = read_text_limited(path, MAX_JSON_BYTES)
-    except FileNotFoundError:
-        raise InputError(path, what, "no such file") from None
-    except OSError as exc:
-        raise InputError(path, what, exc.strerror or type(exc).__name__) from None
-    except YamlLimitError:
-        raise InputError(path, f"{what} of at most {MAX_JSON_BYTES} bytes", "a larger file") from None
-    try:
-        return json.loads(text, parse_constant=lambda c: math.nan)
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"{what} (valid JSON)", f"a syntax error at line {exc.lineno}") from None
-
-
 def _number(src: Path, doc: Mapping[str, Any], key: str, *, positive: bool = False, optional: bool = False) -> Any:
     v = doc.get(key)
     if v is None and optional:
@@ -252,18 +235,7 @@ def _inside(folder: Path, src: Path, rel: Any, key: str) -> Path:
 
 
 def _image(path: Path, what: str, dtype: type, channels: int, size: tuple[int, int] | None) -> NDArray[Any]:
-    if not path.is_file():
-        raise InputError(path, what, "no such file")
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise InputError(path, what, "a file OpenCV cannot decode")
-    ch = 1 if img.ndim == 2 else img.shape[2]
-    if img.dtype != dtype or ch != channels:
-        raise InputError(path, what, f"{img.dtype} with {ch} channel(s)")
-    if size is not None and (img.shape[1], img.shape[0]) != size:
-        raise InputError(path, f"{what} of the top camera's {size[0]}x{size[1]} px (scene.json intrinsics)",
-                         f"{img.shape[1]}x{img.shape[0]} px")
-    return img
+    return read_raster(path, what, dtype, channels, size, "the top camera's (scene.json intrinsics)")
 
 
 def _plants(path: Path) -> tuple[GroundTruthPlant, ...]:
@@ -319,18 +291,7 @@ def read_scene(path: str | Path) -> WeedingScene:
         InputError: Any missing or malformed piece, one line naming the file: no scene.json, another format
             or version, a bad camera or 4x4 matrix, images of the wrong type or size, bad ground truth.
     """
-    p = Path(path)
-    folder = p.parent if p.name == "scene.json" else p
-    src = folder / "scene.json"
-    doc = read_json(src, f"a {FORMAT} scene.json")
-    if not isinstance(doc, Mapping) or doc.get("format") != FORMAT:
-        got = repr(doc.get("format"))[:60] if isinstance(doc, Mapping) else type(doc).__name__
-        raise InputError(src, f"format '{FORMAT}'", got)
-    if doc.get("version") != VERSION:
-        raise InputError(src, f"version {VERSION}", repr(doc.get("version"))[:40])
-    seed = doc.get("seed")
-    if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
-        raise InputError(src, "'seed': a non-negative integer or null", repr(seed)[:40])
+    folder, src, doc, seed = read_scene_header(path, FORMAT, VERSION)
     crop = doc.get("crop")
     if not isinstance(crop, str) or not crop:
         raise InputError(src, "'crop': the crop's name", repr(crop)[:40])

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rowsight.act.ledger import FrameCommit, Ledger, PlantRecord, Treatment, ValveEvent
+from rowsight.act.claims import ClaimRun
+from rowsight.act.ledger import Ledger, PlantRecord, ValveEvent
 from rowsight.act.weeding.config import GantryConfig
 from rowsight.act.weeding.fsm import Capture, State, TargetMachine, TargetOutcome, WristCheck
 from rowsight.act.weeding.gantry.base import GantryDriver, GantryResult
@@ -44,7 +45,6 @@ from rowsight.act.weeding.motion import MotionModel
 from rowsight.act.weeding.path import LegPlanner
 from rowsight.act.weeding.picks import PickTarget
 from rowsight.act.weeding.plan import PickPlan, safe_leg
-from rowsight.core.errors import InputError
 from rowsight.core.plants import Plants
 
 KIND = "weed"
@@ -136,8 +136,9 @@ class WeedingCycle:
         self.driver, self.wrist_check, self.capture = driver, wrist_check, capture
         self.config = config if config is not None else GantryConfig()
         self.plants, self.on_grasp, self.after_commit = plants, on_grasp, after_commit
-        self._run_id = -1
-        self._frame = 0
+        self._claims = ClaimRun(ledger, run_name, field, KIND, checkpoint=self._checkpoint,
+                                version=CHECKPOINT_VERSION, clock=driver.now_s, tool=GRIPPER_TOOL,
+                                after_commit=after_commit)
         self._states: dict[str, dict[str, Any]] = {}
         self._grasps: list[Grasp] = []
         self._index: dict[int, int] = {}
@@ -149,58 +150,43 @@ class WeedingCycle:
                 "gripper_holds": self._holds}
 
     def _commit(self, **kw: Any) -> Any:
-        self._frame += 1
-        res = self.ledger.commit(FrameCommit(self._run_id, self._frame, self.driver.now_s(), 0.0, 0.0, 0.0,
-                                             checkpoint=self._checkpoint(), **kw))
-        if self.after_commit is not None:
-            self.after_commit(self._frame)
-        return res
+        return self._claims.commit(**kw)
 
     def _set(self, pid: int, state: str, reason: str = "") -> None:
         self._states[str(pid)] = {"state": state, "reason": reason}
 
     def _claim(self, target: PickTarget, xyz: tuple[float, float, float]) -> bool:
-        t = self.driver.now_s()
         self._set(target.plant_id, "claimed")
-        f = self._frame + 1
-        rec = PlantRecord(target.plant_id, xyz[0], xyz[1], target.radius_m, 1, f, f, t, t)
-        claim = Treatment(target.plant_id, KIND, t, f, 0.0, GRIPPER_TOOL, 0.0, 0.0, 0.0, self._run_id)
-        res = self._commit(plants=(rec,), claims=(claim,))
-        if target.plant_id not in res.claimed:
+        rec = PlantRecord(target.plant_id, xyz[0], xyz[1], target.radius_m, 1, 0, 0, 0.0, 0.0)
+        if not self._claims.claim(rec):
             self._set(target.plant_id, State.SKIPPED.value, "claim rejected: already treated")
             return False
         return True
 
     def _record(self, target: PickTarget, out: TargetOutcome) -> None:
         """Commit a target's result (its state in the checkpoint; status and gripper events when claimed)."""
-        pid, f = target.plant_id, self._frame + 1
+        pid = target.plant_id
         self._set(pid, out.state.value, out.reason)
-        events: list[ValveEvent] = []
+        events: list[tuple[float, str]] = []
         if out.grasp_t_s is not None:
-            events.append(ValveEvent(out.grasp_t_s, f, GRIPPER_TOOL, pid, "open"))
+            events.append((out.grasp_t_s, "open"))
             if out.release_t_s is not None:
-                events.append(ValveEvent(out.release_t_s, f, GRIPPER_TOOL, pid, "close"))
+                events.append((out.release_t_s, "close"))
         if out.grasp_t_s is not None and out.release_t_s is None and out.gripper_closed:
             self._holds = pid
-        updates: tuple[tuple[int, str, str], ...] = ()
-        if out.claimed:
-            updates = ((pid, KIND, "sprayed" if out.state is State.DONE else "failed"),)
-        self._commit(status_updates=updates, events=tuple(events))
+        self._claims.result(pid, out.claimed, out.state is State.DONE, events)
 
     # ------------------------------------------------------------------ start
     def _begin(self) -> bool:
         """Open (or resume) the run; returns whether it was resumed. A new run commits the plan as step 1."""
-        info = self.ledger.open_run(self.run_name, self.field, meta={"app": "weeding", "kind": KIND})
-        self._run_id, self._frame = info.run_id, info.last_frame or 0
-        if info.last_frame is None:
+        opened = self._claims.open({"app": "weeding", "kind": KIND})
+        if not opened.resumed:
             t = self.driver.now_s()
             recs = _plant_records(self.plants, 1, t) if self.plants is not None else ()
             self._commit(plants=recs)
             return False
-        ck = info.checkpoint
-        if not isinstance(ck, dict) or ck.get("version") != CHECKPOINT_VERSION:
-            raise InputError(f"run {self.run_name!r}", f"a weeding checkpoint of version {CHECKPOINT_VERSION}",
-                             repr(ck.get("version") if isinstance(ck, dict) else ck))
+        ck = opened.checkpoint
+        assert ck is not None
         self.plan = PickPlan.from_dict(ck["plan"], f"run {self.run_name!r}")
         self._states = {str(k): dict(v) for k, v in ck.get("targets", {}).items()}
         self._holds = int(ck.get("gripper_holds", -1))
@@ -216,12 +202,12 @@ class WeedingCycle:
         res = self.driver.grip(False) if res.ok else res
         if res.ok:
             pid, self._holds = self._holds, -1
-            self._commit(events=(ValveEvent(res.t_s, self._frame + 1, GRIPPER_TOOL, pid, "close"),))
+            self._commit(events=(ValveEvent(res.t_s, self._claims.step + 1, GRIPPER_TOOL, pid, "close"),))
         return res
 
     def _restore(self) -> dict[int, TargetOutcome]:
         """Outcomes of targets an earlier invocation settled; settles claims a crash left ``planned``."""
-        status = {t.plant_id: t.status for t in self.ledger.treatments(run_id=self._run_id) if t.kind == KIND}
+        status = self._claims.statuses()
         out: dict[int, TargetOutcome] = {}
         crashed = []
         for t in self.plan.targets:
@@ -236,8 +222,7 @@ class WeedingCycle:
                 out[t.plant_id] = TargetOutcome(t.plant_id, state, st.get("reason", ""), claimed=True)
             elif st.get("state") == State.SKIPPED.value:
                 out[t.plant_id] = TargetOutcome(t.plant_id, State.SKIPPED, st.get("reason", ""))
-        if crashed:
-            self._commit(status_updates=tuple((pid, KIND, "failed") for pid in crashed))
+        self._claims.settle_crashed(crashed)
         return out
 
     # ------------------------------------------------------------------ run
@@ -325,7 +310,7 @@ class WeedingCycle:
                 self.driver.stop()
                 stop = f"safe stop going home ({res.reason})"
         if not stop:
-            self.ledger.finish_run(self._run_id)
+            self._claims.finish()
         return self._result(outcomes, set(restored), resumed, bool(stop), stop or PATCH_DONE)
 
     def _result(self, outcomes: list[TargetOutcome], restored: set[int], resumed: bool, stopped: bool,

@@ -30,14 +30,14 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rowsight.act.tour import EPS_S as EPS_S  # re-exported: the local search's step
+from rowsight.act.tour import improve_order, nearest_order
 from rowsight.core.errors import InputError
 
 Strategy = Literal["paper", "nearest", "optimised", "exact"]
 STRATEGIES: tuple[str, ...] = ("paper", "nearest", "optimised", "exact")
 #: Largest tour solved exactly (2^n · n² work).
 EXACT_MAX_WEEDS = 12
-#: Improvements smaller than this (seconds) are not taken (ends the local search).
-EPS_S = 1e-9
 
 
 @dataclass(frozen=True)
@@ -141,78 +141,9 @@ def nearest_tour(costs: TravelCosts) -> Tour:
     return Tour("nearest", tuple(order), tuple(bins), tour_cost(costs, order, bins))
 
 
-def _depot_matrix(costs: TravelCosts, pair: NDArray[np.float64], end: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(n+1, n+1)`` arc costs with node *n* the depot (start → weed, weed → bin → home)."""
-    n = costs.n
-    m = np.zeros((n + 1, n + 1))
-    m[:n, :n] = pair
-    m[n, :n] = costs.start
-    m[:n, n] = end
-    return m
-
-
-def _two_opt(m: NDArray[np.float64], path: list[int]) -> bool:
-    """One first-improvement scan of segment reversals of *path* (depot at both ends); True if it improved."""
-    improved = False
-    n = len(path) - 2
-    i = 1
-    while i < n:
-        fwd = np.concatenate([[0.0], np.cumsum(m[path[:-1], path[1:]])])
-        bwd = np.concatenate([[0.0], np.cumsum(m[path[1:], path[:-1]])])
-        best_j, best = -1, -EPS_S
-        a, b = path[i - 1], path[i]
-        for j in range(i + 1, n + 1):
-            c, d = path[j], path[j + 1]
-            delta = (m[a, c] + (bwd[j] - bwd[i]) + m[b, d]) - (m[a, b] + (fwd[j] - fwd[i]) + m[c, d])
-            if delta < best:
-                best_j, best = j, delta
-        if best_j > 0:
-            path[i:best_j + 1] = path[i:best_j + 1][::-1]
-            improved = True
-        i += 1
-    return improved
-
-
-def _or_opt(m: NDArray[np.float64], path: list[int]) -> bool:
-    """One scan moving runs of 1–3 weeds elsewhere (kept or reversed); True if it improved."""
-    improved = False
-    for length in (1, 2, 3):
-        i = 1
-        while i + length - 1 <= len(path) - 2:
-            run = path[i:i + length]
-            p, q = path[i - 1], path[i + length]
-            inner = sum(m[run[k], run[k + 1]] for k in range(length - 1))
-            inner_rev = sum(m[run[k + 1], run[k]] for k in range(length - 1))
-            gain = m[p, run[0]] + inner + m[run[-1], q] - m[p, q]
-            rest = path[:i] + path[i + length:]
-            best, where, rev = -EPS_S, -1, False
-            for k in range(len(rest) - 1):
-                if k == i - 1:
-                    continue
-                u, v = rest[k], rest[k + 1]
-                fwd = m[u, run[0]] + inner + m[run[-1], v] - m[u, v] - gain
-                back = m[u, run[-1]] + inner_rev + m[run[0], v] - m[u, v] - gain
-                for delta, r in ((fwd, False), (back, True)):
-                    if delta < best:
-                        best, where, rev = delta, k, r
-            if where >= 0:
-                seg = run[::-1] if rev else run
-                path[:] = rest[:where + 1] + seg + rest[where + 1:]
-                improved = True
-            i += 1
-    return improved
-
-
 def _improve(costs: TravelCosts, order: list[int], pair: NDArray[np.float64], end: NDArray[np.float64]) -> list[int]:
-    """2-opt and or-opt until neither improves the tour (each move's change is computed in O(1) from prefix
-    sums of the arcs, both directions, so it is exact on an asymmetric matrix)."""
-    m = _depot_matrix(costs, pair, end)
-    depot = costs.n
-    path = [depot, *order, depot]
-    for _ in range(10 * costs.n + 10):  # each round strictly improves: a bound, never reached in practice
-        if not (_two_opt(m, path) | _or_opt(m, path)):
-            break
-    return path[1:-1]
+    """2-opt and or-opt until neither improves the tour (:func:`rowsight.act.tour.improve_order`)."""
+    return improve_order(costs.start, pair, end, order)
 
 
 def optimised_tour(costs: TravelCosts) -> Tour:
@@ -221,15 +152,7 @@ def optimised_tour(costs: TravelCosts) -> Tour:
         return Tour("optimised", (), (), 0.0)
     pair, _ = costs.pair()
     end, _ = costs.end()
-    left = set(range(costs.n))
-    j = min(left, key=lambda k: (float(costs.start[k]), k))
-    order = [j]
-    left.remove(j)
-    while left:
-        j = min(left, key=lambda k: (float(pair[order[-1], k]), k))
-        order.append(j)
-        left.remove(j)
-    order = _improve(costs, order, pair, end)
+    order = _improve(costs, nearest_order(costs.start, pair), pair, end)
     bins = _best_bins(costs, order)
     return Tour("optimised", tuple(order), tuple(bins), tour_cost(costs, order, bins))
 

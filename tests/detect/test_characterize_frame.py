@@ -1,0 +1,48 @@
+"""Per-frame helpers of the characterizer: cached rays against the camera model, the fast soil plane."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rowsight.detect.characterize_frame import RayTable, full_labels, soil_plane_fast
+from rowsight.detect.characterize_geometry import backproject_px, soil_plane
+from tests.detect.test_characterize import Rosette, render, tilted_camera
+
+
+@pytest.fixture(scope="module")
+def scene() -> tuple:
+    cam = tilted_camera()
+    return cam, render(cam, [Rosette(0.40, 0.0, 0.15)], seed=7)
+
+
+def test_ground_xy_matches_backprojection(scene: tuple) -> None:
+    cam, img = scene
+    rt = RayTable(cam)
+    rows, cols = np.array([0, 100, 479, 250]), np.array([0, 320, 639, 17])
+    xy = rt.ground_xy(img["depth_m"], (480, 640), rows, cols)
+    u, v = cols * 2 + 1, rows * 2 + 1  # the full-resolution pixel nearest each half-resolution pixel's centre
+    ref = backproject_px(cam, u, v, img["depth_m"][v, u])[:, :2]
+    np.testing.assert_allclose(xy, ref, atol=1e-6)
+
+
+def test_soil_plane_fast_agrees_with_the_reference(scene: tuple) -> None:
+    cam, img = scene
+    veg = img["plant"] > 0
+    a = soil_plane_fast(RayTable(cam), img["depth_m"], veg)
+    b = soil_plane(cam, img["depth_m"], veg)
+    assert a is not None and b is not None
+    np.testing.assert_allclose(a, b, atol=1e-3)
+    assert abs(a[2]) < 1e-3  # the rendered soil is z = 0
+    assert soil_plane_fast(RayTable(cam), np.full_like(img["depth_m"], np.nan), veg) is None
+
+
+def test_full_labels_stay_on_the_mask() -> None:
+    lab = np.zeros((4, 4), np.uint16)
+    lab[1, 1] = 3
+    mask = np.zeros((8, 8), bool)
+    mask[1:5, 1:5] = True
+    up = full_labels(lab, mask, reach_px=3)
+    assert set(np.unique(up).tolist()) == {0, 3}
+    assert not up[~mask].any() and up[2, 2] == 3  # on the mask only
+    assert up[4, 2] == 3 and up[4, 4] == 0  # grown by one working pixel (a 3-px disk: not diagonally)
