@@ -87,9 +87,13 @@ class RayTable:
         """``(N, 2)`` robot-frame ``(x, y)`` of working pixels ``(rows, cols)`` from their nearest full-resolution
         depth (NaN rows without one)."""
         flat, r = self.grid(work_hw)
-        d = depth.reshape(-1)[flat[rows, cols]].astype(np.float64)
+        li = np.asarray(rows, np.intp) * work_hw[1] + np.asarray(cols, np.intp)
+        d = depth.reshape(-1)[flat.reshape(-1)[li]].astype(np.float64)
         d[~(d > 0)] = np.nan
-        return np.column_stack([self.origin[0] + d * r[0][rows, cols], self.origin[1] + d * r[1][rows, cols]])
+        out = np.empty((len(li), 2))
+        out[:, 0] = self.origin[0] + d * r[0].reshape(-1)[li]
+        out[:, 1] = self.origin[1] + d * r[1].reshape(-1)[li]
+        return out
 
     def points(self, depth: NDArray[np.float32], work_hw: tuple[int, int]) -> NDArray[np.float32]:
         """``(3, h, w)`` robot-frame points of the working grid's pixels from their nearest full-resolution depth
@@ -136,7 +140,7 @@ def full_labels(labels: NDArray[np.integer], mask: NDArray[np.bool_], reach_px: 
         lab = np.where(lab == 0, grown, lab)
     h, w = mask.shape
     up = cv2.resize(lab, (w, h), interpolation=cv2.INTER_NEAREST)
-    up[~mask] = 0
+    np.multiply(up, mask, out=up)  # kept on the mask only
     return up
 
 
@@ -145,7 +149,7 @@ def _outline_pixels(lab: NDArray[np.uint16], keep: NDArray[np.bool_]) -> tuple[N
     k = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
     lo = cv2.erode(lab, k, borderType=cv2.BORDER_REPLICATE)
     hi = cv2.dilate(lab, k, borderType=cv2.BORDER_REPLICATE)
-    edge = (lab > 0) & ((lo != lab) | (hi != lab))
+    edge = (lo != hi) & (lab > 0)  # lo <= lab <= hi: same as (lo != lab) | (hi != lab)
     flat = np.flatnonzero(edge)
     lv = lab.reshape(-1)[flat].astype(np.int64)
     sel = keep[lv]
@@ -385,7 +389,7 @@ def _work_heights(labels_full: NDArray[np.uint16], depth: NDArray[np.float32], r
     without); *local* the mean z of the plant's interior pixels (same label on the 3×3 around, i.e. ≥ 2 full
     pixels inside its edge) in a *window* square (NaN: none). An edge pixel's own depth may be the soil's behind
     the leaf (a mixed pixel); the interior next to it is the leaf's, and a leaf is smooth over a few pixels."""
-    lab = labels_full[1::2, 1::2]
+    lab = np.ascontiguousarray(labels_full[1::2, 1::2])
     d = depth[1::2, 1::2]
     with np.errstate(invalid="ignore"):
         z = (rays.origin[2] + d * rays.ray_z[1::2, 1::2]).astype(np.float32)
@@ -415,7 +419,9 @@ def _top_z(labels_full: NDArray[np.uint16], Z: NDArray[np.float32] | None, P: in
     is_p[present] = True
     sel = is_p[lab]
     jl, z = dense[lab[sel]], z[sel]
-    order = np.lexsort((z, jl))
+    order = np.argsort(z)  # by label, then height (as np.lexsort((z, jl)) up to the order of equal heights)
+    key = jl[order].astype(np.uint16) if P < 65536 else jl[order]
+    order = order[np.argsort(key, kind="stable")]
     jl, z = jl[order], z[order]
     counts = np.bincount(jl, minlength=P)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])

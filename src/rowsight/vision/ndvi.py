@@ -97,7 +97,13 @@ def ndvi_vegetation(
     seeded = np.zeros(n, bool)
     seeded[comp[high]] = True
     seeded[0] = False
-    return seeded[comp], level
+    unseeded = np.flatnonzero(~seeded[1:]) + 1
+    if len(unseeded) <= 8:  # few soil specks: clear them from *low* (much cheaper than a full lookup)
+        out = low.copy()
+        for k in unseeded.tolist():
+            out &= comp != k
+        return out, level
+    return np.take(seeded, comp), level
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,6 +142,14 @@ def _quantile_sorted(vals: NDArray[np.float64], starts: NDArray[np.int64], count
     return out
 
 
+def _label_value_order(lv: NDArray[np.int64], vv: NDArray[np.floating], n_labels: int) -> NDArray[np.intp]:
+    """By label, then value, as ``np.lexsort((vv, lv))`` up to the order of equal values (which are equal): a value
+    sort, then a stable (radix) label sort."""
+    order = np.argsort(vv)
+    key = lv[order].astype(np.uint16) if n_labels < 65536 else lv[order]
+    return order[np.argsort(key, kind="stable")]
+
+
 def label_stats(values: ArrayLike, labels: ArrayLike, n_labels: int) -> LabelStats:
     """Per-label count, mean, 10th percentile and median of the finite *values* (one sort, vectorised).
 
@@ -156,7 +170,7 @@ def label_stats(values: ArrayLike, labels: ArrayLike, n_labels: int) -> LabelSta
     sel = (lab > 0) & (lab <= n_labels) & np.isfinite(v)
     lv = lab[sel].astype(np.int64) - 1
     vv = v[sel]
-    order = np.lexsort((vv, lv))
+    order = _label_value_order(lv, vv, n_labels)
     lv, vv = lv[order], vv[order]
     counts = np.bincount(lv, minlength=n_labels).astype(np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)

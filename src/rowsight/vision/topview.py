@@ -87,7 +87,9 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
     if rows * cols > max_cells:
         raise InputError("topview_instances", f"a top view of at most {max_cells} cells", f"{rows}x{cols}")
     flat = ij[:, 1] * cols + ij[:, 0]
-    occ = (np.bincount(flat, minlength=rows * cols) > 0).reshape(rows, cols)
+    occ = np.zeros(rows * cols, bool)
+    occ[flat] = True
+    occ = occ.reshape(rows, cols)
     d_close = 2 * round(close_m / cell_m / 2) + 1
     if d_close >= 3:
         occ = close_mask(occ, d_close)
@@ -115,7 +117,7 @@ def largest_part_per_label(labels: NDArray[np.integer], n: int) -> NDArray[np.in
     diff[:, 1:] |= dh
     diff[:, :-1] |= dh
     body = (lab > 0) & ~diff
-    ncc, cc, stats, _ = cv2.connectedComponentsWithStats(body.view(np.uint8), connectivity=4)
+    ncc, cc = cv2.connectedComponents(body.view(np.uint8), connectivity=4)
     if ncc <= 1:
         return np.where(body, lab, 0)
     flat_cc, flat_lab = cc.reshape(-1), lab.reshape(-1)
@@ -124,7 +126,7 @@ def largest_part_per_label(labels: NDArray[np.integer], n: int) -> NDArray[np.in
     first[flat_cc[nz]] = nz  # any pixel of each part
     part_lab = flat_lab[first]
     part_lab[0] = 0
-    area = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
+    area = np.bincount(flat_cc, minlength=ncc).astype(np.int64)
     area[0] = -1
     order = np.lexsort((-area, part_lab))  # by label, largest first
     keep = np.zeros(ncc, bool)
