@@ -84,7 +84,6 @@ class StopRecord:
     run_ids: list[int]
     characterize_ms: float
     result: StopResult | None = None
-    deferred: int = 0
 
 
 @dataclass
@@ -96,7 +95,6 @@ class FertilizeResult:
     frames_skipped: list[str]
     plants_mapped: int
     fertilized: int
-    needed_not_fertilized: int
     excluded: dict[str, int]
     dose_ml: float
     characterize_ms_median: float
@@ -157,7 +155,7 @@ class _Ndvi:
     def values(self, pmap: MetricPlantMap, ids: Sequence[int], have_bands: bool) -> tuple[np.ndarray, str]:
         """NDVI per plant id and its source: ``bands`` (median of this pass's plant means), ``map`` (the
         registered earlier pass, over the plant's core disk: half its radius, where leaves cover the soil)."""
-        rows = [int(np.flatnonzero(pmap.ids == i)[0]) for i in ids]
+        rows = pmap.rows(ids)
         use_map = self.source == "map" or (self.source == "auto" and not have_bands)
         if use_map:
             if self.registration is None or not self.registration.ok:
@@ -233,11 +231,13 @@ class _Stops:
                                                  depth_m=img.depth_m)
         return plants, 1000.0 * (time.perf_counter() - t0)
 
-    def targets(self, k: int, plants: Plants, ids: np.ndarray) -> tuple[list[FertilizeTarget], int, np.ndarray,
+    def targets(self, k: int, plants: Plants, ids: np.ndarray) -> tuple[list[FertilizeTarget], np.ndarray,
                                                                         np.ndarray, str]:
-        """This stop's plants as targets (map estimates, arm frame); returns the deferred count too."""
+        """This stop's plants as targets (map estimates, arm frame), with their NDVI, need and its source.
+
+        Plants beyond the arm's reach (before the last stop) wait for a later stop and are not targets."""
         fr = self.scene.frames[k]
-        rows = [int(np.flatnonzero(self.pmap.ids == i)[0]) for i in ids]
+        rows = self.pmap.rows(ids)
         xy_f = self.pmap.xy_field_m[rows].reshape(-1, 2)
         radius = self.pmap.radius_m[rows]
         soil = plants.soil_z_m if len(plants) else np.zeros(0)
@@ -250,7 +250,6 @@ class _Stops:
         reach = self.arm.reach_m + self.s.run.reach_margin_m
         centre = self.arm.reach_centre_m
         out: list[FertilizeTarget] = []
-        deferred = 0
         last = k == len(self.scene.frames) - 1
         for i, pid in enumerate(ids):
             height = float(plants.height_m[i])
@@ -264,12 +263,11 @@ class _Stops:
                 self.fate.setdefault(int(pid), "no NDVI")
                 continue
             if np.linalg.norm(arm_xyz[i, :2] - np.asarray(centre)[:2]) > reach and not last:
-                deferred += 1
                 continue
             out.append(FertilizeTarget(int(pid), self.pmap.class_of(int(pid)), tuple(float(v) for v in arm_xyz[i]),
                                        float(radius[i]), height, tuple(float(v) for v in xy_f[i]),
                                        float(ndvi[i]), bool(needs[i])))
-        return out, deferred, ndvi, needs, source
+        return out, ndvi, needs, source
 
     def run_stop(self, k: int, targets: list[FertilizeTarget]) -> StopResult:
         plan: FertilizePlan = plan_fertilize(targets, self.arm, self.s.fertilize, stop=k,
@@ -432,7 +430,6 @@ def run_fertilize(source: str | Path, out: str | Path, *, config_path: str | Pat
     write_summary(out_dir, summary)
     result = FertilizeResult(
         out_dir, len(records), skipped, len(pmap), sum(1 for t in treatments if t.status == "sprayed"),
-        sum(1 for r in records for o in (r.result.outcomes if r.result else []) if o.state not in ("sprayed",)),
         excluded, sum(t.dose_ml for t in treatments if t.status == "sprayed"),
         summary["timing"]["characterize_ms_median"], s.run.ndvi_source, ndvi.describe(), resumed, message,
         records, fate)
@@ -453,11 +450,11 @@ def _stop(stops: _Stops, k: int, plants: Plants, ms: float) -> StopRecord:
     write_text_atomic(stops.out_dir / MAP_FILE, _json(pmap.state()), "the plant map")
     stops.ndvi.observe(ids, np.asarray(d.get("ndvi_mean", np.full(len(plants), np.nan))))
     stops.ndvi.register(pmap)
-    targets, deferred, ndvi, needs, source = stops.targets(k, plants, ids)
+    targets, ndvi, needs, source = stops.targets(k, plants, ids)
     arm_xyz = stops._arm_frame(fr.T_field_robot, xy_field, np.where(np.isfinite(plants.soil_z_m), plants.soil_z_m, 0))
     append_observations(stops.out_dir, _observation_rows(fr.stem, fr.index, plants, ids, arm_xyz, xy_field, ndvi,
                                                          source, needs))
-    rec = StopRecord(k, plants, [int(i) for i in ids], ms, deferred=deferred)
+    rec = StopRecord(k, plants, [int(i) for i in ids], ms)
     rec.result = stops.run_stop(k, targets)
     return rec
 

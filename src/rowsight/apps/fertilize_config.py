@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Literal
 
 from rowsight.act.fertilize import FertilizeConfig
-from rowsight.core.config import bounded, check_fields, from_mapping, load_yaml, to_mapping
+from rowsight.core.config import bounded, check_fields, load_sections, to_mapping
 from rowsight.core.errors import ConfigError
 from rowsight.detect.characterize import CharacterizerConfig
 from rowsight.track.metric_map import PlantMapConfig
@@ -75,16 +75,7 @@ def load_fertilize_settings(path: str | Path | None) -> FertilizeSettings:
     """
     if path is None:
         return FertilizeSettings()
-    data = load_yaml(path)
-    unknown = sorted(set(data) - set(SECTIONS))
-    if unknown:
-        raise ConfigError(f"{path}: unknown section {unknown[0]!r}; known: {', '.join(SECTIONS)}")
-    parts = {}
-    for name, cls in SECTIONS.items():
-        block = data.get(name) or {}
-        if not isinstance(block, dict):
-            raise ConfigError(f"{path}: expected a mapping under {name!r}, got {type(block).__name__}")
-        parts[name] = from_mapping(cls, block, where=f"{path}: {name}")
+    parts, _ = load_sections(path, SECTIONS)
     return FertilizeSettings(**parts)
 
 

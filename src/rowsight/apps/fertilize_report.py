@@ -34,7 +34,8 @@ def _stop_overlay(scene: StripsScene, rec: StopRecord, fate: dict[int, str]) -> 
     return draw_stop(img, scene.camera, rec.plants, rec.run_ids, fate, paths, hud)
 
 
-def _report(scene: StripsScene, result: FertilizeResult, summary: dict[str, Any], overlay: np.ndarray) -> HtmlReport:
+def _report(scene: StripsScene, result: FertilizeResult, plan_docs: list[dict[str, Any]],
+            overlay: np.ndarray) -> HtmlReport:
     rep = HtmlReport(f"rowsight fertilize — {scene.path.name}")
     rep.paragraph(
         f"Scene {scene.path} ({'simulated' if scene.simulated else 'real'}), {result.frames} stops. "
@@ -55,7 +56,7 @@ def _report(scene: StripsScene, result: FertilizeResult, summary: dict[str, Any]
     if ex:
         rep.svg(bar_chart({k: float(v) for k, v in ex.items()}, "plants not fertilized, by reason", "plants"))
     rows = []
-    for stop in summary.get("stops", []):
+    for stop in plan_docs:
         for o in stop["outcomes"]:
             rows.append([stop["stop"], o["plant_id"], o["state"], f"{o['dose_ml']:.1f}", o["reason"]])
     if rows:
@@ -80,6 +81,6 @@ def write_fertilize_sinks(out_dir: Path, scene: StripsScene, result: FertilizeRe
             for rec in result.stops:
                 sink.write(_stop_overlay(scene, rec, fate))
         files.append(out_dir / VIDEO_FILE)
-    _report(scene, result, {"stops": plan_docs or []}, overlay).write(out_dir / REPORT_FILE)
+    _report(scene, result, plan_docs or [], overlay).write(out_dir / REPORT_FILE)
     files.append(out_dir / REPORT_FILE)
     return files

@@ -12,12 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rowsight.act.weeding import GantryConfig
-from rowsight.core.config import from_mapping, load_yaml, to_mapping
-from rowsight.core.errors import ConfigError
+from rowsight.core.config import load_sections, to_mapping
 from rowsight.detect.rgbd import RGBDDetectorConfig
 
 SHIPPED_WEEDING_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "weeding.yaml"
-SECTIONS = ("detector", "gantry")
+SECTIONS: dict[str, type] = {"detector": RGBDDetectorConfig, "gantry": GantryConfig}
 
 
 @dataclass(frozen=True)
@@ -43,17 +42,8 @@ def load_weeding_settings(path: str | Path | None) -> WeedingSettings:
     """
     if path is None:
         return WeedingSettings()
-    data = load_yaml(path)
-    unknown = sorted(set(data) - set(SECTIONS))
-    if unknown:
-        raise ConfigError(f"{path}: unknown section {unknown[0]!r}; known: {', '.join(SECTIONS)}")
-    det = data.get("detector") or {}
-    gan = data.get("gantry") or {}
-    for name, block in (("detector", det), ("gantry", gan)):
-        if not isinstance(block, dict):
-            raise ConfigError(f"{path}: expected a mapping under {name!r}, got {type(block).__name__}")
-    return WeedingSettings(from_mapping(RGBDDetectorConfig, det, where=f"{path}: detector"),
-                           from_mapping(GantryConfig, gan, where=f"{path}: gantry"), "crop" in det)
+    parts, blocks = load_sections(path, SECTIONS)
+    return WeedingSettings(parts["detector"], parts["gantry"], "crop" in blocks["detector"])
 
 
 def render_weeding_yaml() -> str:

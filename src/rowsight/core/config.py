@@ -429,6 +429,34 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
+def load_sections(path: str | Path, sections: Mapping[str, type]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A YAML file of sections, each a mapping of one dataclass's keys (a component's configuration).
+
+    Args:
+        path: The file.
+        sections: Section name → its frozen config dataclass (missing sections get the defaults).
+
+    Returns:
+        ``(configs, blocks)``: each section's validated dataclass, and the raw mapping it was read from.
+
+    Raises:
+        ConfigError: Unreadable YAML, an unknown section (the known ones listed), a section that is not a
+            mapping, or a key or value :func:`from_mapping` refuses — one line naming the file and section.
+    """
+    data = load_yaml(path)
+    unknown = sorted(set(data) - set(sections))
+    if unknown:
+        raise ConfigError(f"{path}: unknown section {unknown[0]!r}; known: {', '.join(sections)}")
+    configs: dict[str, Any] = {}
+    blocks: dict[str, Any] = {}
+    for name, cls in sections.items():
+        block = data.get(name) or {}
+        if not isinstance(block, dict):
+            raise ConfigError(f"{path}: expected a mapping under {name!r}, got {type(block).__name__}")
+        configs[name], blocks[name] = from_mapping(cls, block, where=f"{path}: {name}"), block
+    return configs, blocks
+
+
 def constructor_defaults(component: Any) -> dict[str, Any]:
     """Parameter names and defaults of a component's constructor (for mirror tests)."""
     sig = inspect.signature(component)

@@ -14,6 +14,7 @@ had before the crash (the ledger's claims are per id).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -149,6 +150,10 @@ class MetricPlantMap:
         if not len(rows):
             raise KeyError(plant_id)
         return int(rows[0])
+
+    def rows(self, plant_ids: Sequence[int]) -> list[int]:
+        """The map's row of each plant id (index into ``ids``, ``xy_field_m``, ``radius_m``)."""
+        return [self._row(int(i)) for i in plant_ids]
 
     def state(self) -> dict[str, Any]:
         """A JSON-able snapshot (ids, estimates, weights, votes, the id counter)."""

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.camera import Camera
 from rowsight.core.plants import Plants
-from rowsight.viz.draw import CYAN, GREEN, RED, WHITE, YELLOW, draw_hud, put_label
+from rowsight.viz.draw import CYAN, RED, WHITE, YELLOW, draw_hud, put_label
 
 #: Colour per class name (BGR): green cabbages green, red cabbages magenta; small ones lighter.
 CLASS_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -88,8 +88,3 @@ def draw_stop(image_bgr: NDArray[np.uint8], camera: Camera, plants: Plants, run_
     if hud:
         draw_hud(out, list(hud))
     return out
-
-
-def need_colour(needs: bool) -> tuple[int, int, int]:
-    """The legend colour of a plant that needs fertilizer (red) or not (green)."""
-    return RED if needs else GREEN
