@@ -19,8 +19,11 @@ ALLOWED = {
     "eval": {"core", "io"},
     "viz": {"core", "io"},
     "train": {"core", "vision", "detect", "nav", "io", "sim", "eval"},
-    "apps": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz"},
-    "cli": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz", "apps", "train"},
+    "console": {"core", "io", "act", "viz"},
+    "apps": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz", "console"},
+    "ros": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz", "console", "apps"},
+    "cli": {"core", "vision", "detect", "track", "nav", "act", "io", "sim", "eval", "viz", "console", "apps",
+            "train"},
 }
 
 

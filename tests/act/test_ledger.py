@@ -7,6 +7,7 @@ import math
 import pytest
 
 from rowsight.act.ledger import (
+    SCHEMA_VERSION,
     FrameCommit,
     Ledger,
     PlantRecord,
@@ -29,7 +30,7 @@ def test_is_a_ledger_and_creates_its_schema(ledger: Ledger) -> None:
     assert isinstance(ledger, Ledger)
     report = ledger.check()
     assert report.ok, report.problems
-    assert report.counts["schema_version"] == 2
+    assert report.counts["schema_version"] == SCHEMA_VERSION
     assert report.counts["runs"] == report.counts["treatments"] == 0
 
 

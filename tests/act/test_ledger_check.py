@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rowsight.act.ledger import Ledger, open_ledger
+from rowsight.act.ledger import SCHEMA_VERSION, Ledger, open_ledger
 from tests.act.conftest import claim, frame_commit, plant, raw_sql, spray, valve
 
 _TREATMENT_ROW = (
@@ -42,7 +42,7 @@ DAMAGE = {
                        ("ALTER TABLE treatments DROP CONSTRAINT treatments_status",),
                        "1 treatment(s) with unknown status 'maybe'"),
     "schema-version": (("UPDATE meta SET value = '7' WHERE key = 'schema_version'",), (), (),
-                       "schema version '7', expected 2"),
+                       f"schema version '7', expected {SCHEMA_VERSION}"),
     "table-dropped": (("DROP TABLE checkpoints",), (), (), "schema objects missing: checkpoints"),
 }
 
@@ -63,8 +63,9 @@ def healthy(led: Ledger) -> int:
 def test_counts_of_a_healthy_ledger(ledger_url: str) -> None:
     with open_ledger(ledger_url) as led:
         assert healthy(led) == 1
-        assert led.check().counts == {"schema_version": 2, "runs": 1, "frames": 5, "plants": 3, "treatments": 2,
-                                      "planned": 1, "sprayed": 1, "failed": 0, "valve_events": 2, "open_valves": 0}
+        assert led.check().counts == {"schema_version": SCHEMA_VERSION, "runs": 1, "frames": 5, "plants": 3,
+                                      "treatments": 2, "planned": 1, "sprayed": 1, "failed": 0, "valve_events": 2,
+                                      "run_events": 0, "open_valves": 0}
 
 
 @pytest.mark.parametrize("damage", sorted(DAMAGE))

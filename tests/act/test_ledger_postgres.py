@@ -37,8 +37,8 @@ def test_refuses_a_foreign_database_and_creates_nothing(pg_url: str, setup: tupl
 
 def test_refuses_a_newer_schema(pg_url: str) -> None:
     open_ledger(pg_url).close()
-    raw_sql(pg_url, "UPDATE meta SET value = '3' WHERE key = 'schema_version'")
-    with pytest.raises(InputError, match="schema version 3"):
+    raw_sql(pg_url, "UPDATE meta SET value = '9' WHERE key = 'schema_version'")
+    with pytest.raises(InputError, match="schema version 9"):
         open_ledger(pg_url)
 
 

@@ -41,7 +41,7 @@ def other_app_meta(path: Path) -> None:
 def newer_schema(path: Path) -> None:
     make_ledger(path, frames=2)
     conn = sqlite3.connect(path)
-    conn.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
+    conn.execute("UPDATE meta SET value = '9' WHERE key = 'schema_version'")
     conn.commit()
     conn.close()
 
@@ -64,7 +64,7 @@ CASES = {
     "foreign-sqlite": (foreign_db, "other tables: customers, orders"),
     "foreign-sqlite-wal": (lambda p: foreign_db(p, wal=True), "other tables: customers, orders"),
     "other-app-meta": (other_app_meta, "meta.app = 'beetcount'"),
-    "newer-schema": (newer_schema, "schema version 3"),
+    "newer-schema": (newer_schema, "schema version 9"),
     "directory": (lambda p: p.mkdir(), "a directory"),
 }
 

@@ -67,3 +67,44 @@ def test_navigate_without_sim_refuses_with_exit_2(tmp_path: Path) -> None:
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 2 and "--sim" in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_console_stop_in_the_ledger_halts_the_robot(tmp_path: Path) -> None:
+    from rowsight.act.ledger import open_ledger
+
+    url = f"sqlite:///{tmp_path / 'ledger.db'}"
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text("run: {width_px: 240}\n")
+    frames: list[int] = []
+
+    def operator(results: object) -> None:  # presses stop on the console after the fifth frame
+        frames.append(1)
+        if len(frames) == 5:
+            with open_ledger(url) as led:
+                led.record_event("control", "stop", field="north", detail="console")
+
+    res = run_navigate(tmp_path / "run", seed=2, distance_m=2.0, config_path=cfg, video=False, on_frame=operator,
+                       ledger=url, field="north")
+    assert res.frames == 6 and len(frames) == 5  # seen at the next frame's poll, before it is handed on
+    assert res.stopped_by_console is not None and "halted" in res.stopped_by_console
+    assert "stopped by the console" in res.summary()
+    with open_ledger(url) as led:
+        assert ("control", "stop") in [(e.kind, e.name) for e in led.events(field="north")]
+
+
+def test_the_row_lost_alarm_is_recorded_once_per_loss(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from rowsight.act.ledger import open_ledger
+    from rowsight.apps.navigate import _LedgerLink
+
+    url = f"sqlite:///{tmp_path / 'ledger.db'}"
+    open_ledger(url).close()
+    link = _LedgerLink(url, "north")
+    for k, alarm in enumerate([False, True, True, True, False, True, False]):
+        assert link.step(0.1 * k, SimpleNamespace(alarm=alarm), 0.05 * k) is False
+    link.close()
+    with open_ledger(url) as led:
+        got = led.events(field="north", kind="alarm")
+    assert [e.name for e in got] == ["row_lost", "row_lost"]
+    assert "0.10 s" in got[0].detail and "0.50 s" in got[1].detail

@@ -122,7 +122,8 @@ def test_comb_detector_and_config_file(folder, tmp_path):
         run_rows(folder, tmp_path / "c", config_path=cfg)
 
 
-def test_eval_rows_on_a_tiny_crbd(tmp_path):
+def tiny_crbd(tmp_path):
+    """A one-image CRBD folder and a ``rows.json`` predicting its three rows exactly: ``(folder, rows.json)``."""
     crbd = tmp_path / "crbd"
     (crbd / "Images").mkdir(parents=True)
     (crbd / "GT data").mkdir()
@@ -133,6 +134,11 @@ def test_eval_rows_on_a_tiny_crbd(tmp_path):
     lines = [np.column_stack([160 - 3.0 + k * d, v]).tolist() for k in (-1, 0, 1)]
     pred = tmp_path / "rows.json"
     pred.write_text(json.dumps({"crop_row_001.JPG": lines}))
+    return crbd, pred
+
+
+def test_eval_rows_on_a_tiny_crbd(tmp_path):
+    crbd, pred = tiny_crbd(tmp_path)
     res = run_eval_rows("crbd", crbd, pred, json_out=tmp_path / "m.json")
     assert res["crda"]["mean"] == pytest.approx(1.0)
     assert json.loads((tmp_path / "m.json").read_text())["crda"]["mean"] == pytest.approx(1.0)

@@ -11,13 +11,14 @@ import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rowsight.core.camera import Camera
 from rowsight.core.errors import ConfigError, InputError
 from rowsight.core.files import write_text_atomic
+from rowsight.io.bags import is_bag
 from rowsight.io.calibration import load_camera
 from rowsight.io.feed import FrameDetector, FrameFeed
 
@@ -30,6 +31,9 @@ CALIBRATION_FILES: tuple[str, ...] = ("calib.yaml", "camera.yaml", "camera_info.
 #: Bounds of ``--assume-camera``: height above the ground (m) and focal length (px).
 ASSUME_HEIGHT_M = (0.05, 20.0)
 ASSUME_FOCAL_PX = (10.0, 100_000.0)
+
+if TYPE_CHECKING:
+    from rowsight.io.bags.source import BagTopics
 
 Warn = Callable[[str], None]
 """Called with a one-line warning the user must see (the CLI prints it on stderr)."""
@@ -70,13 +74,16 @@ def write_json(path: str | Path, data: dict[str, Any]) -> None:
     write_text_atomic(path, json.dumps(_plain(data), indent=2, sort_keys=False) + "\n", "the summary")
 
 
-def find_camera(source: Path, camera: str | Path | None, *, min_depression_deg: float | None = None
-                ) -> tuple[Camera | None, Path | None]:
-    """The camera from *camera* (a calibration YAML), else from the sequence's own calibration file.
+def find_camera(source: Path, camera: str | Path | None, *, min_depression_deg: float | None = None,
+                topics: BagTopics | None = None, warn: Warn = warn_user) -> tuple[Camera | None, Path | None]:
+    """The camera from *camera* (a calibration YAML), else a bag's CameraInfo with its ``/tf_static`` chain
+    (:func:`rowsight.io.bags.camera_info.bag_camera`), else the sequence's own calibration file.
 
     Args:
         min_depression_deg: Passed to :func:`~rowsight.io.calibration.load_camera` (navigation's forward cameras
             pass :data:`~rowsight.core.camera.MIN_FORWARD_DEPRESSION_DEG`; ``None``: the downward default).
+        topics: A bag's topics (its image topic picks the CameraInfo beside it).
+        warn: Told when a bag's CameraInfo has no ``/tf_static`` chain to the robot (intrinsics only: no camera).
 
     Returns:
         The camera (``None`` when there is no calibration) and the file it came from.
@@ -86,6 +93,16 @@ def find_camera(source: Path, camera: str | Path | None, *, min_depression_deg: 
     """
     if camera is not None:
         return load_camera(camera, min_depression_deg=min_depression_deg), Path(camera)
+    if is_bag(source):
+        from rowsight.io.bags.camera_info import bag_camera
+
+        found = bag_camera(source, topics, min_depression_deg=min_depression_deg)
+        if found is not None and found.camera is not None:
+            return found.camera, source
+        if found is not None:
+            warn(f"{source}: {found.topic} gives the intrinsics, but /tf_static has no chain from base_footprint "
+                 f"or base_link to {found.frame_id or 'its (empty) frame_id'}: no T_robot_camera, so no camera "
+                 "from the bag")
     folder = source if source.is_dir() else source.parent
     for name in CALIBRATION_FILES:
         p = folder / name
@@ -150,13 +167,15 @@ def resolve_camera(source: Path, feed: FrameFeed, camera: str | Path | Camera | 
     """
     if isinstance(camera, Camera):
         return CameraChoice(_fit_image_size(camera, feed, source, warn), "given")
-    cam, path = find_camera(source, camera)
+    cam, path = find_camera(source, camera, topics=feed.topics, warn=warn)
     if cam is not None:
         if assume is not None:
             warn(f"{path}: calibrated camera used; --assume-camera {assume} ignored")
         return CameraChoice(_fit_image_size(cam, feed, source, warn), "file", path)
     if assume is None:
         where = ", ".join(CALIBRATION_FILES)
+        if is_bag(source):
+            where = f"the bag's CameraInfo with a /tf_static mounting, {where}"
         if acts:
             raise InputError(source, f"a camera calibration ({where} beside the sequence, or --camera) — a "
                              "sprayer never acts on guessed geometry; or pass --assume-camera HEIGHT_M,FOCAL_PX",

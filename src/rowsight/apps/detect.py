@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,8 +15,10 @@ from rowsight.core.detections import Detections
 from rowsight.core.errors import ConfigError
 from rowsight.core.frame import Frame
 from rowsight.detect.base import Detector, class_names, create_detector
+from rowsight.io.bags.source import BagTopics
 from rowsight.io.coco import CocoImage, CocoWriter
 from rowsight.io.mot import detections_to_mot, write_mot
+from rowsight.io.overlay import FrameResults, t_ns_of
 from rowsight.io.sources import open_source
 
 #: Values of the ``classes/`` maps.
@@ -91,6 +94,8 @@ def run_detect(
     overlay: bool = False,
     progress: Progress = no_progress,
     class_maps: bool = False,
+    on_frame: Callable[[FrameResults], None] | None = None,
+    topics: BagTopics | None = None,
 ) -> DetectResult:
     """Detect plants in every frame of *source*.
 
@@ -99,7 +104,9 @@ def run_detect(
     detector's class names, :func:`rowsight.detect.base.class_names`; RLE segmentations when the detections
     have masks); with *write_masks* one ``out_dir/masks/<image stem>.png`` per frame (255 = vegetation), with
     *class_maps* one ``out_dir/classes/<image stem>.png`` per frame (uint8, image size: 0 = soil, 1 = weed,
-    2 = crop; :func:`class_map`), and with *overlay* ``out_dir/overlay.mp4``.
+    2 = crop; :func:`class_map`), and with *overlay* ``out_dir/overlay.mp4``. *on_frame* (a bag, the live view:
+    :class:`rowsight.apps.result_sinks.ResultSinks`) is given each frame's image and detections.
+    *topics* names a ROS bag source's topics (:class:`~rowsight.io.bags.source.BagTopics`).
 
     Raises:
         ConfigError: *class_maps* with a detector that has no crop/weed classes or returns no masks.
@@ -120,7 +127,7 @@ def run_detect(
     per_frame: dict[int, Detections] = {}
     coco = CocoWriter(class_names(det))
     sink = VideoSink(out / "overlay.mp4") if overlay else None
-    with open_source(source) as src:
+    with open_source(source, topics=topics) as src:
         total = src.num_frames
         for frame in src:
             d = det.detect(frame)
@@ -135,6 +142,9 @@ def run_detect(
             if sink is not None:
                 img = draw_mask(frame.image, veg) if veg is not None else frame.image
                 sink.write(draw_detections(img, d.without_masks()))
+            if on_frame is not None:
+                on_frame(FrameResults(frame.index + 1, t_ns_of(frame.t_s), frame.image, per_frame[frame.index + 1],
+                                      class_names(det)))
             progress(len(per_frame), total)
         skipped = {k: v for k, v in src.stats.as_dict().items() if k != "frames"}
     if sink is not None:

@@ -51,6 +51,7 @@ from rowsight.act.fertilize import (
 from rowsight.act.ledger import open_ledger
 from rowsight.apps.common import Progress, no_progress
 from rowsight.apps.fertilize_config import FertilizeSettings, load_fertilize_settings
+from rowsight.apps.result_sinks import fertilize_results
 from rowsight.core.errors import InputError
 from rowsight.core.files import write_text_atomic
 from rowsight.core.plants import Plants
@@ -66,6 +67,7 @@ from rowsight.io.fertilize_run import (
     write_treatments,
 )
 from rowsight.io.jsonfiles import read_json
+from rowsight.io.overlay import FrameResults
 from rowsight.io.strips_scene import StripsScene, read_strips_scene
 from rowsight.track.metric_map import MetricPlantMap
 from rowsight.track.msmap import MapRegistration, register_map, sample_map
@@ -318,7 +320,8 @@ def run_fertilize(source: str | Path, out: str | Path, *, config_path: str | Pat
                   ledger_url: str | None = None, run_name: str | None = None, field_name: str | None = None,
                   threads: int | None = None, video: bool = True, arm: ArmModel | None = None,
                   driver: ArmDriver | None = None, progress: Progress = no_progress,
-                  after_stop: Callable[[int], None] | None = None) -> FertilizeResult:
+                  after_stop: Callable[[int], None] | None = None,
+                  on_frame: Callable[[FrameResults], None] | None = None) -> FertilizeResult:
     """Fertilize a strips scene stop by stop (module docs) and write the run folder.
 
     Args:
@@ -337,6 +340,8 @@ def run_fertilize(source: str | Path, out: str | Path, *, config_path: str | Pat
         driver: The arm's driver (``None``: a simulated arm).
         progress: Progress callback.
         after_stop: Called with each finished stop's index (tests).
+        on_frame: A sink given each stop's image, plants (ids of the map), the plants fertilized so far and the
+            robot's pose (a bag, the live view: :func:`rowsight.apps.result_sinks.fertilize_results`).
 
     Raises:
         InputError: A scene that is not one, a bad configuration, an ``ndvi_source`` the scene cannot give.
@@ -387,6 +392,8 @@ def run_fertilize(source: str | Path, out: str | Path, *, config_path: str | Pat
                 continue
             rec = _stop(stops, k, plants, ms)
             records.append(rec)
+            if on_frame is not None:
+                on_frame(fertilize_results(rec, scene, pmap, stops.fate))
             if rec.result is not None and rec.result.stopped:
                 message = rec.result.message
                 break

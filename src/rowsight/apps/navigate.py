@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -23,11 +24,13 @@ import numpy as np
 
 from rowsight.apps.common import Progress, no_progress, write_json
 from rowsight.apps.navigate_config import NavRunConfig, load_navigate_settings
+from rowsight.apps.result_sinks import navigate_results
 from rowsight.core.errors import InputError
 from rowsight.core.trajectory import Trajectory
 from rowsight.core.transforms import Pose2D, Transform3D
 from rowsight.eval.nav import NavMetrics, evaluate_nav_table, read_nav_table, write_nav_table
 from rowsight.eval.row_estimates import evaluate_row_estimates
+from rowsight.io.overlay import FrameResults
 from rowsight.io.row_table import read_row_table
 from rowsight.io.tum import write_tum
 from rowsight.nav.control import SteeringCommand
@@ -46,16 +49,48 @@ class NavRunResult:
     frames: int
     controller: str
     ms_per_frame: dict[str, float]
+    stopped_by_console: str | None = None
 
     def summary(self) -> str:
         m = self.metrics
         per = ", ".join(f"{k} {v:.1f}" for k, v in self.ms_per_frame.items())
         return "\n".join([
             f"navigate seed {self.seed} ({self.controller}): {m.summary()}",
+            *([f"  stopped by the console: {self.stopped_by_console}"] if self.stopped_by_console else []),
             f"  estimate vs truth: offset {100 * m.est_lateral_rmse_m:.1f} cm, heading {m.est_heading_rmse_deg:.2f} "
             f"deg RMSE; {self.frames} frames in {self.seconds:.0f} s (ms per frame: {per})",
             f"  → {self.out_dir / 'nav.csv'}, {self.out_dir / 'metrics.json'}, {self.out_dir / 'report.html'}",
         ])
+
+
+class _LedgerLink:
+    """A navigate run's link to the ledger that ``rowsight console`` shows: the row filter's row-lost alarm is
+    recorded on its rising edge, and the console's stop (field-wide) halts the robot.
+
+    Args:
+        url: Ledger URL (:func:`rowsight.act.ledger.open_ledger`).
+        field: The field whose console controls apply, and where alarms are recorded.
+    """
+
+    def __init__(self, url: str, field: str) -> None:
+        from rowsight.act.ledger import ControlWatch, open_ledger
+
+        self.ledger = open_ledger(url)
+        self.field = field
+        self.watch = ControlWatch(self.ledger, field)
+        self._alarm = False
+
+    def step(self, t_s: float, step: NavStep, s_m: float) -> bool:
+        """Record a new row-lost alarm; whether the console has the field stopped."""
+        if step.alarm and not self._alarm:
+            self.ledger.record_event("alarm", "row_lost", field=self.field,
+                                     detail=f"navigate: t {t_s:.2f} s, {s_m:.2f} m along the row")
+        self._alarm = step.alarm
+        self.watch.poll()
+        return self.watch.stopped
+
+    def close(self) -> None:
+        self.ledger.close()
 
 
 class _Log:
@@ -68,6 +103,7 @@ class _Log:
         self.s_m: list[float] = []
         self.vo: list[tuple[float, Pose2D]] = []
         self.timings: dict[str, list[float]] = {}
+        self.stopped_by: str | None = None  # why the console's stop ended the run, if it did
 
     def add(self, t_s: float, pose: Pose2D, truth: Any, clearance_m: float, step: NavStep, intervention: bool
             ) -> None:
@@ -112,7 +148,8 @@ def _centre_pose(world: Any, s_m: float) -> Pose2D:
 
 def run_navigate(out: str | Path, *, seed: int = 0, distance_m: float = 100.0, controller: str | None = None,
                  config_path: str | Path | None = None, json_out: str | Path | None = None, video: bool = True,
-                 progress: Progress = no_progress) -> NavRunResult:
+                 progress: Progress = no_progress, on_frame: Callable[[FrameResults], None] | None = None,
+                 ledger: str | None = None, field: str = "default") -> NavRunResult:
     """Drive *distance_m* metres along a simulated row closed loop and score it.
 
     Args:
@@ -124,6 +161,12 @@ def run_navigate(out: str | Path, *, seed: int = 0, distance_m: float = 100.0, c
         json_out: Also write the metrics here.
         video: Write ``navigate.mp4``.
         progress: ``progress(done_m, total_m)`` callback.
+        on_frame: A sink given each frame's image, the rows seen, the robot's true field pose, the fused row
+            estimate and the steering command (a bag, the live view).
+        ledger: A ledger URL shared with ``rowsight console``: row-lost alarms are recorded in *field*, and the
+            console's stop of *field* halts the robot; the simulated run then ends (nobody is there to restart
+            it), saying so in :attr:`NavRunResult.stopped_by_console`.
+        field: The ledger's field.
 
     Raises:
         InputError: A non-positive distance; a bad config (one line naming the file and key).
@@ -140,8 +183,14 @@ def run_navigate(out: str | Path, *, seed: int = 0, distance_m: float = 100.0, c
     world = _world(seed, distance_m, settings.corridor, run_cfg.width_px)
     navigator = RowNavigator(world.camera, nav_cfg)
     model = UnicycleModel.from_config(replace(settings.unicycle, seed=seed))
+    link = _LedgerLink(ledger, field) if ledger is not None else None
     t0 = time.perf_counter()
-    log = _drive(world, navigator, model, run_cfg, distance_m, out_dir if video else None, progress)
+    try:
+        log = _drive(world, navigator, model, run_cfg, distance_m, out_dir if video else None, progress, on_frame,
+                     link)
+    finally:
+        if link is not None:
+            link.close()
     seconds = time.perf_counter() - t0
     write_nav_table(out_dir / "nav.csv", log.cols)
     metrics = evaluate_nav_table(read_nav_table(out_dir / "nav.csv"), lateral_limit_m=run_cfg.lateral_limit_m)
@@ -156,11 +205,12 @@ def run_navigate(out: str | Path, *, seed: int = 0, distance_m: float = 100.0, c
     from rowsight.apps.navigate_report import write_navigate_report
 
     write_navigate_report(out_dir / "report.html", log.cols, log.s_m, log.vo, metrics, doc)
-    return NavRunResult(out_dir, seed, metrics, seconds, len(log.s_m), nav_cfg.controller, ms)
+    return NavRunResult(out_dir, seed, metrics, seconds, len(log.s_m), nav_cfg.controller, ms, log.stopped_by)
 
 
 def _drive(world: Any, navigator: RowNavigator, model: UnicycleModel, run_cfg: NavRunConfig, distance_m: float,
-           video_dir: Path | None, progress: Progress) -> _Log:
+           video_dir: Path | None, progress: Progress, on_frame: Callable[[FrameResults], None] | None = None,
+           link: _LedgerLink | None = None) -> _Log:
     """The closed loop itself."""
     from rowsight.apps.navigate_report import NavVideo
 
@@ -182,6 +232,11 @@ def _drive(world: Any, navigator: RowNavigator, model: UnicycleModel, run_cfg: N
             violating = abs(truth.offset_m) > run_cfg.lateral_limit_m or clearance < 0
             stuck = truth.in_row and stopped_s > run_cfg.stuck_after_s and not step.exited
             log.add(t, pose, truth, clearance, step, violating or stuck)
+            if link is not None and link.step(t, step, float(truth.s_m)):
+                log.stopped_by = f"at t {t:.2f} s, {float(truth.s_m):.2f} m along the row (the robot halted)"
+                break
+            if on_frame is not None:
+                on_frame(navigate_results(len(log.s_m), t, frame.image_bgr, pose, step))
             if sink is not None:
                 sink.write(frame.image_bgr, step, truth, log)
             if step.exited or driven >= distance_m or truth.s_m >= world.exit_s_m:
@@ -215,22 +270,35 @@ def _write_trajectories(out_dir: Path, log: _Log) -> None:
                   out_dir / "vo.txt")
 
 
-def evaluate_run(run: str | Path, json_out: str | Path | None = None) -> str:
-    """``rowsight eval nav RUN``: score a run folder's ``nav.csv``; returns the summary line."""
+def evaluate_run(run: str | Path, json_out: str | Path | None = None, report: str | Path | None = None,
+                 command: str = "") -> str:
+    """``rowsight eval nav RUN``: score a run folder's ``nav.csv``; returns the summary line. With *report*, also
+    write the HTML report there (*command*: the command line it shows)."""
     p = Path(run)
     table = read_nav_table(p / "nav.csv" if p.is_dir() else p)
     metrics = evaluate_nav_table(table)
     if json_out is not None:
         write_json(json_out, metrics.as_dict())
+    if report is not None:
+        from rowsight.apps.eval_reports import write_nav_report
+
+        write_nav_report(report, table, metrics, run=p, command=command)
     return metrics.summary()
 
 
-def evaluate_row_table(pred: str | Path, gt: str | Path, json_out: str | Path | None = None) -> str:
-    """``rowsight eval rows PRED --gt SEQ``: heading and offset RMSE of a row table against a sequence's truth."""
+def evaluate_row_table(pred: str | Path, gt: str | Path, json_out: str | Path | None = None,
+                       report: str | Path | None = None, command: str = "") -> str:
+    """``rowsight eval rows PRED --gt SEQ``: heading and offset RMSE of a row table against a sequence's truth
+    (with *report*, also the HTML report showing *command*)."""
     g = Path(gt)
     truth_path = g / "truth.csv" if g.is_dir() else g
     p = Path(pred)
-    metrics = evaluate_row_estimates(read_row_table(p / "rows.csv" if p.is_dir() else p), read_row_table(truth_path))
+    pred_table, truth = read_row_table(p / "rows.csv" if p.is_dir() else p), read_row_table(truth_path)
+    metrics = evaluate_row_estimates(pred_table, truth)
     if json_out is not None:
         write_json(json_out, metrics.as_dict())
+    if report is not None:
+        from rowsight.apps.eval_reports import write_row_table_report
+
+        write_row_table_report(report, pred_table, truth, metrics, pred_path=p, gt=g, command=command)
     return metrics.summary()

@@ -18,6 +18,7 @@ and angle error), see :mod:`rowsight.eval.croprows`.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -27,6 +28,8 @@ from rowsight.core.config import build, from_mapping
 from rowsight.core.errors import ConfigError, InputError
 from rowsight.core.files import write_text_atomic
 from rowsight.eval.croprows import evaluate_crbd, evaluate_crdld, read_rows_json
+from rowsight.io.bags.source import BagTopics
+from rowsight.io.overlay import FrameResults, t_ns_of
 from rowsight.io.row_table import RowTableWriter
 from rowsight.io.sources import open_source
 from rowsight.nav.base import RowDetector, load_row_detectors
@@ -77,7 +80,8 @@ def _frame_key(kind: str, source: Path, index: int, name: str) -> str:
 
 def run_rows(source: Path, out: Path, *, camera_path: Path | None = None, fps: float | None = None,
              detector: str = "croprows", config_path: Path | None = None, progress: Progress | None = None,
-             temporal: bool = True) -> str:
+             temporal: bool = True, topics: BagTopics | None = None,
+             on_frame: Callable[[FrameResults], None] | None = None) -> str:
     """Detect crop rows in every frame of *source* and write *out* (module docstring).
 
     Args:
@@ -85,6 +89,10 @@ def run_rows(source: Path, out: Path, *, camera_path: Path | None = None, fps: f
             and offset are tracked over time — each frame's measurement fused with visual odometry in the row
             filter (:class:`~rowsight.nav.row_tracker.RowTracker`), outliers gated, ``row_lost`` once nothing has
             been accepted for ``filter.alarm_after_s``. ``False``: each frame's own measurement alone.
+        topics: A ROS bag source's topics; the bag's CameraInfo with ``/tf_static`` is the camera without
+            *camera_path*, and its time stamps are the frames' (*fps* only sets the nominal rate).
+        on_frame: A sink given each frame's image, crop rows and (with a camera) row estimate (a bag, the live
+            view).
 
     Returns:
         A one-line summary.
@@ -95,7 +103,7 @@ def run_rows(source: Path, out: Path, *, camera_path: Path | None = None, fps: f
     """
     source, out = Path(source), Path(out)
     progress = progress or no_progress
-    camera, _ = find_camera(source, camera_path, min_depression_deg=MIN_FORWARD_DEPRESSION_DEG)
+    camera, _ = find_camera(source, camera_path, min_depression_deg=MIN_FORWARD_DEPRESSION_DEG, topics=topics)
     to_csv = out.suffix.lower() == ".csv"
     if to_csv and camera is None:
         raise InputError(source, "a camera calibration (--camera calib.yaml, or calib.yaml beside the source) "
@@ -108,7 +116,7 @@ def run_rows(source: Path, out: Path, *, camera_path: Path | None = None, fps: f
     n = lost = 0
     cam_for_size: Camera | None = None
     try:
-        with open_source(source, frame_rate_hz=fps) as src:
+        with open_source(source, frame_rate_hz=fps, topics=topics) as src:
             total = src.num_frames
             for frame in src:
                 if camera is not None and cam_for_size is None:
@@ -117,7 +125,7 @@ def run_rows(source: Path, out: Path, *, camera_path: Path | None = None, fps: f
                         else camera.scaled_to(w, h)
                     if temporal and (total is None or total > 1):
                         tracker = build_row_tracker(cam_for_size, det, config_path)
-                        if fps is None and source.is_dir():
+                        if fps is None and source.is_dir() and src.kind != "bag":
                             warn_user(f"{source}: no --fps for an image folder: time stamps assume "
                                       f"{src.frame_rate_hz:g} Hz; the row-lost alarm's timing follows them")
                 if tracker is not None:
@@ -127,6 +135,9 @@ def run_rows(source: Path, out: Path, *, camera_path: Path | None = None, fps: f
                     obs = det.detect(frame.image, cam_for_size)
                     estimate = obs.estimate
                 rows_json[_frame_key(src.kind, source, frame.index, frame.name)] = obs.rows.as_lists()
+                if on_frame is not None:
+                    on_frame(FrameResults(frame.index + 1, t_ns_of(frame.t_s), frame.image, rows=obs.rows,
+                                          row_estimate=estimate if camera is not None else None))
                 if writer is not None:
                     writer.write(frame.index, estimate)
                     lost += int(estimate.row_lost)
@@ -145,8 +156,9 @@ def run_rows(source: Path, out: Path, *, camera_path: Path | None = None, fps: f
 
 
 def run_eval_rows(kind: Literal["crbd", "crdld"], data: Path, pred_json: Path,
-                  json_out: Path | None = None) -> dict[str, Any]:
-    """Score *pred_json* (a ``rows.json``) on CRBD (``"crbd"``: CRDA) or CRDLD (``"crdld"``: IoU, angle).
+                  json_out: Path | None = None, report: Path | None = None, command: str = "") -> dict[str, Any]:
+    """Score *pred_json* (a ``rows.json``) on CRBD (``"crbd"``: CRDA) or CRDLD (``"crdld"``: IoU, angle); with
+    *report*, also write the HTML report (showing *command*).
 
     Raises:
         InputError: Unknown *kind*, a bad dataset folder, ground-truth file or ``rows.json``.
@@ -160,4 +172,8 @@ def run_eval_rows(kind: Literal["crbd", "crdld"], data: Path, pred_json: Path,
         raise InputError("kind", "'crbd' or 'crdld'", repr(kind))
     if json_out is not None:
         write_json(json_out, result)
+    if report is not None:
+        from rowsight.apps.eval_reports import write_rows_dataset_report
+
+        write_rows_dataset_report(report, result, pred_path=Path(pred_json), gt=Path(data), command=command)
     return result

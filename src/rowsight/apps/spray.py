@@ -44,10 +44,13 @@ from rowsight.apps.common import (
 )
 from rowsight.apps.settings import build_component
 from rowsight.core.camera import Camera
+from rowsight.core.detections import Detections
 from rowsight.core.errors import ConfigError, InputError
 from rowsight.core.files import write_text_atomic
 from rowsight.core.tracks import Tracks
+from rowsight.core.transforms import Pose2D
 from rowsight.eval.spray import ACTUAL_EVENTS_FILE
+from rowsight.io.bags.source import BagTopics
 from rowsight.io.feed import FrameDetector, FrameFeed
 from rowsight.io.odometry import read_odometry_csv
 from rowsight.track.base import ResumableTracker, check_tracker
@@ -69,18 +72,22 @@ class SprayResult:
     faults: list[str] = field(default_factory=list)
     rejected: int = 0
     commits: int = 0
+    untreated_while_stopped: list[int] = field(default_factory=list)
 
     def summary(self) -> str:
         start = f"resumed after frame {self.resumed_from}, " if self.resumed_from is not None else ""
         faults = f"; driver fault: {self.faults[0]}" if self.faults else ""
+        stopped = (f"; {len(self.untreated_while_stopped)} plants left untreated while the console had spraying "
+                   "stopped" if self.untreated_while_stopped else "")
         return (f"run '{self.run_name}': {start}{self.frames} frames, {self.claimed} plants claimed, "
                 f"{self.sprayed} sprayed, {self.events} valve events → {self.out_dir / 'valve_events.csv'}"
-                f"{faults}")
+                f"{faults}{stopped}")
 
 
 @dataclass(frozen=True)
 class SprayFrame:
-    """What a sink sees after each frame of :func:`run_spray` (its commands committed and sent)."""
+    """What a sink sees after each frame of :func:`run_spray` (its commands committed and sent; ``detections``:
+    the frame's detections the tracker was given)."""
 
     frame: int
     t_s: float
@@ -90,6 +97,8 @@ class SprayFrame:
     open_nozzles: dict[int, int]
     treated: frozenset[int]
     faulted: bool
+    T_field_robot: Pose2D | None = None
+    detections: Detections | None = None
 
 
 def _nearest_nozzle(boom: Boom, xy_robot: tuple[float, float]) -> int:
@@ -188,6 +197,7 @@ def run_spray(
     grouping: CommitGrouping | None = None,
     warn: Warn = warn_user,
     prefetch: int = FEED_PREFETCH,
+    topics: BagTopics | None = None,
 ) -> SprayResult:
     """Spray every plant of a sequence once, recording into the ledger at *ledger_url* (resumable).
 
@@ -223,6 +233,8 @@ def run_spray(
         grouping: Commit grouping bounds (default :class:`CommitGrouping`).
         warn: Receives visible warnings (an assumed camera).
         prefetch: Frames the feed decodes and detects ahead of the tracker, in two worker threads (0: none).
+        topics: A ROS bag source's topics (image, depth, odometry); the bag's CameraInfo with a ``/tf_static``
+            chain to the robot is its camera when *camera* is not given (intrinsics alone are not enough to act).
 
     Raises:
         InputError: Bad input (source, calibration, ledger, an old checkpoint), before any valve moves.
@@ -231,7 +243,7 @@ def run_spray(
     src, out = Path(source), Path(out_dir)
     boom = nozzles if isinstance(nozzles, Boom) else (default_boom() if nozzles is None else load_boom(nozzles))
     odo = read_odometry_csv(odometry) if odometry is not None else None
-    feed = FrameFeed(src, detections, odometry=odo, use_images=use_images, prefetch=prefetch)
+    feed = FrameFeed(src, detections, odometry=odo, use_images=use_images, prefetch=prefetch, topics=topics)
     cam = resolve_camera(src, feed, camera, assume_camera, acts=True, warn=warn).camera
     trk = _resumable_tracker(tracker, feed, cam, config)
     if feed.needs_detector:
@@ -258,7 +270,7 @@ def run_spray(
         session.finish(1.0 / feed.frame_rate_hz)
         c = session.counts
         result = SprayResult(run.run_id, name, session.resumed_from, c.frames, c.claimed, c.sprayed, c.events,
-                             out, list(c.faults), c.rejected, c.commits)
+                             out, list(c.faults), c.rejected, c.commits, list(c.untreated_while_stopped))
         _write_outputs(ledger, result, bank, boom, ledger_url, field_name)
     return result
 
@@ -284,7 +296,8 @@ def _spray_frames(feed: FrameFeed, trk: ResumableTracker, session: TreatmentSess
         if on_frame is not None:
             bank = session.actuator
             on_frame(SprayFrame(item.frame, item.t_s, item.image, tracks, outcome.step, bank.open_nozzles,
-                                frozenset(session.own_ids), bank.faulted))
+                                frozenset(session.own_ids), bank.faulted, trk.last_pose.T_field_robot,
+                                item.detections))
         progress(session.counts.frames, feed.total_frames)
 
 
@@ -310,6 +323,7 @@ def _write_outputs(ledger: Ledger, result: SprayResult, bank: SafeValveBank, boo
         "treatments": len(treatments),
         "by_status": {s: sum(t.status == s for t in treatments) for s in ("planned", "sprayed", "failed")},
         "valve_events": len(all_events), "faults": result.faults, "rejected_claims": result.rejected,
+        "untreated_while_stopped": result.untreated_while_stopped,
         "valve_actual": actual.name if actual.is_file() else None,
     })
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,11 +20,15 @@ from rowsight.apps.common import (
     resolve_camera,
     warn_user,
 )
+from rowsight.apps.result_sinks import feed_results, tracker_pose
 from rowsight.core.camera import Camera
 from rowsight.core.tracks import Tracks
+from rowsight.detect.base import class_names
+from rowsight.io.bags.source import BagTopics
 from rowsight.io.feed import FrameDetector, FrameFeed
 from rowsight.io.mot import MotRecords, write_mot
 from rowsight.io.odometry import OdometryTrack, read_odometry_csv
+from rowsight.io.overlay import FrameResults
 from rowsight.track.base import Tracker, check_tracker
 
 __all__ = ["DEFAULT_DETECTOR", "TrackResult", "run_track"]
@@ -84,6 +89,8 @@ def run_track(
     config: str | Path | None = None,
     assume_camera: str | None = None,
     warn: Warn = warn_user,
+    on_frame: Callable[[FrameResults], None] | None = None,
+    topics: BagTopics | None = None,
 ) -> TrackResult:
     """Track plants through a sequence and write the MOTChallenge tracker file *out*.
 
@@ -105,6 +112,10 @@ def run_track(
         assume_camera: ``"HEIGHT_M,FOCAL_PX"``: the nadir camera to assume when there is no calibration
             (without it and without a calibration the tracker assumes the reference rig, with a warning).
         warn: Receives the visible warnings (no calibration, an assumed camera).
+        on_frame: A sink given each frame's results (image, detections, tracks, the field pose): a bag, the
+            live view (:class:`rowsight.apps.result_sinks.ResultSinks`).
+        topics: A ROS bag source's topics (image, depth, odometry); the bag's CameraInfo with ``/tf_static`` is
+            its camera when *camera* is not given.
 
     Raises:
         InputError: A malformed calibration, source or detection file.
@@ -112,7 +123,8 @@ def run_track(
     """
     src_path = Path(source)
     odo = odometry if isinstance(odometry, OdometryTrack) or odometry is None else read_odometry_csv(odometry)
-    feed = FrameFeed(src_path, detections, odometry=odo, use_images=use_images, prefetch=FEED_PREFETCH)
+    feed = FrameFeed(src_path, detections, odometry=odo, use_images=use_images, prefetch=FEED_PREFETCH,
+                     topics=topics)
     cam = resolve_camera(src_path, feed, camera, assume_camera, acts=False, warn=warn).camera
     if isinstance(tracker, str):
         check_tracker(tracker, images=feed.reads_images)
@@ -124,7 +136,11 @@ def run_track(
     out_rows = _TrackRows()
     for item in feed:
         image = item.image if use_images else None
-        out_rows.add(item.frame, trk.update(item.detections, image=image, odometry=item.odometry, t_s=item.t_s))
+        tracks = trk.update(item.detections, image=image, odometry=item.odometry, t_s=item.t_s)
+        out_rows.add(item.frame, tracks)
+        if on_frame is not None:
+            on_frame(feed_results(item, item.detections, class_names(feed.detector) if feed.detector else (),
+                                  tracks, tracker_pose(trk)))
         progress(out_rows.count, feed.total_frames)
     rec = out_rows.records()
     out_path = Path(out) if out is not None else None

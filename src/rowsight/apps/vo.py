@@ -18,12 +18,15 @@ from typing import Any
 
 import numpy as np
 
+from rowsight.apps.common import find_camera
+from rowsight.core.camera import MIN_FORWARD_DEPRESSION_DEG
 from rowsight.core.config import from_mapping, load_yaml
 from rowsight.core.errors import InputError
 from rowsight.core.files import write_text_atomic
 from rowsight.core.trajectory import Trajectory
 from rowsight.eval.vo import evaluate_vo
-from rowsight.io.calibration import load_camera
+from rowsight.io.bags.source import BagTopics
+from rowsight.io.overlay import FrameResults, t_ns_of
 from rowsight.io.sources import open_source
 from rowsight.io.tum import read_tum, write_tum
 from rowsight.nav.vo import MonocularVO, VOConfig
@@ -59,18 +62,25 @@ def _resolve_source(source: Path, fps: float | None) -> tuple[Path, float | None
     return source, fps
 
 
-def run_vo(source: Path, camera_path: Path, out_path: Path, *, fps: float | None = None,
-           config_path: Path | None = None, progress: Progress | None = None) -> str:
+def run_vo(source: Path, camera_path: Path | None, out_path: Path, *, fps: float | None = None,
+           config_path: Path | None = None, progress: Progress | None = None, topics: BagTopics | None = None,
+           on_frame: Callable[[FrameResults], None] | None = None) -> str:
     """Run visual odometry over *source* and write the TUM trajectory to *out_path*.
 
     Args:
         source: Video file, image folder or corridor sequence folder.
-        camera_path: Calibration YAML with ``T_robot_camera`` (the forward camera; 3° minimum depression).
+        camera_path: Calibration YAML with ``T_robot_camera`` (the forward camera; 3° minimum depression);
+            ``None``: a bag's ``CameraInfo`` with its ``/tf_static`` mounting, else ``calib.yaml`` beside the
+            source (:func:`rowsight.apps.common.find_camera`), else a one-line refusal: VO never guesses the
+            camera's height and pitch, which give its metric scale.
         out_path: TUM file to write (robot base_link poses in ``odom``; the first frame is the origin).
         fps: Frame rate for the timestamps (``t = frame / fps``); default: the source's own (a video's
             container rate, a sequence's ``scene.json``), else 30 Hz.
         config_path: Optional YAML with :class:`VOConfig` keys (top level or under ``vo:``).
         progress: Called as ``progress(done, total)`` after each frame.
+        topics: A ROS bag source's topics (its images' time stamps are the frames'; *fps* only sets the nominal
+            rate).
+        on_frame: A sink given each frame's image and VO pose (frame ``odom``; a bag, the live view).
 
     Returns:
         A one-line summary (frames, lost frames and why, skipped undecodable frames, path length).
@@ -81,15 +91,19 @@ def run_vo(source: Path, camera_path: Path, out_path: Path, *, fps: float | None
         ConfigError: A bad config file.
     """
     source, out_path = Path(source), Path(out_path)
-    camera = load_camera(camera_path, min_depression_deg=3.0)
     config = load_vo_config(config_path)
     src_path, fps = _resolve_source(source, fps)
+    camera, found_at = find_camera(source, camera_path, min_depression_deg=MIN_FORWARD_DEPRESSION_DEG, topics=topics)
+    if camera is None:
+        raise InputError(source, "a camera calibration with T_robot_camera (--camera calib.yaml, calib.yaml beside "
+                         "the source, or a bag's CameraInfo with its /tf_static mounting)", "none")
+    camera_path = found_at if found_at is not None else source
     vo = MonocularVO(config, camera)
     t_list: list[float] = []
     mats: list[np.ndarray] = []
     lost: Counter[str] = Counter()
     w, h = camera.intrinsics.size
-    with open_source(src_path, frame_rate_hz=fps) as src:
+    with open_source(src_path, frame_rate_hz=fps, topics=topics) as src:
         total = src.num_frames
         for k, frame in enumerate(src):
             if k == 0 and frame.image.shape[:2] != (h, w):
@@ -101,6 +115,9 @@ def run_vo(source: Path, camera_path: Path, out_path: Path, *, fps: float | None
                 lost[step.reason.split(" (")[0]] += 1
             t_list.append(frame.t_s)
             mats.append(step.T_world_robot.matrix())
+            if on_frame is not None:
+                on_frame(FrameResults(k + 1, t_ns_of(frame.t_s), frame.image, T_field_robot=step.pose2d,
+                                      pose_frame="odom"))
             if progress is not None:
                 progress(k + 1, total)
         stats = src.stats
@@ -114,8 +131,10 @@ def run_vo(source: Path, camera_path: Path, out_path: Path, *, fps: float | None
             f"lost frames: {why}; skipped {stats.undecodable} undecodable frame(s)")
 
 
-def run_eval_vo(est_path: Path, gt_path: Path, json_out: Path | None = None) -> dict[str, Any]:
-    """Score a TUM estimate against a TUM ground truth (``rowsight eval vo EST GT [--json OUT]``).
+def run_eval_vo(est_path: Path, gt_path: Path, json_out: Path | None = None, report: Path | None = None,
+                command: str = "") -> dict[str, Any]:
+    """Score a TUM estimate against a TUM ground truth (``rowsight eval vo EST GT [--json OUT] [--report HTML]``;
+    the report shows *command*).
 
     Returns:
         :meth:`rowsight.eval.vo.VOMetrics.as_dict` plus ``passes`` (the issue's floors).
@@ -129,4 +148,8 @@ def run_eval_vo(est_path: Path, gt_path: Path, json_out: Path | None = None) -> 
     if json_out is not None:
         clean = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
         write_text_atomic(json_out, json.dumps(clean, indent=1) + "\n", "the VO metrics")
+    if report is not None:
+        from rowsight.apps.eval_reports import write_vo_report
+
+        write_vo_report(report, est, gt, out, est_path=Path(est_path), gt_path=Path(gt_path), command=command)
     return out

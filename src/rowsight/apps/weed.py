@@ -47,6 +47,7 @@ from rowsight.core.plants import Plants
 from rowsight.core.rgbd import RGBDImage
 from rowsight.core.transforms import Transform3D
 from rowsight.detect.rgbd import RGBDPlantDetector
+from rowsight.io.overlay import FrameResults
 from rowsight.io.weeding_run import (
     append_grasp,
     forget_run,
@@ -171,8 +172,9 @@ def _perceive(detector: RGBDPlantDetector, scene: WeedingScene) -> tuple[Plants,
 def _run_cycle(out_dir: Path, scene: WeedingScene, plants: Plants, plan: PickPlan, cfg: GantryConfig,
                driver: Any, wrist: DetectorWristCheck, capture: Capture,
                effect: Callable[[Any, tuple[float, float, float]], None] | None, ledger_url: str | None,
-               run_name: str | None, field_name: str | None) -> CycleResult:
-    """The cycle on the ledger, every grasp logged durably as it happens; writes ``cycle.json`` and ``path.csv``."""
+               run_name: str | None, field_name: str | None) -> tuple[CycleResult, float]:
+    """The cycle on the ledger, every grasp logged durably as it happens; writes ``cycle.json`` and ``path.csv``.
+    Returns the cycle and the clock of its start (earlier invocations' end, seconds)."""
     url = ledger_url or f"sqlite:///{out_dir / 'ledger.db'}"
     name, field = run_name or scene.path.name, field_name or f"patch/{scene.path.name}"
     index = {t.plant_id: k for k, t in enumerate(plan.targets)}
@@ -195,14 +197,15 @@ def _run_cycle(out_dir: Path, scene: WeedingScene, plants: Plants, plan: PickPla
         driver.close()
     cdoc, rows = merge_with_previous(out_dir, cycle_document(cycle, plan), cycle.path.tolist(), t0, done + 1)
     write_cycle(out_dir, cdoc, rows)
-    return cycle
+    return cycle, t0
 
 
 def run_weeding(scene_path: str | Path, out: str | Path, *, config_path: str | Path | None = None,
                 settings: WeedingSettings | None = None, strategy: str = "optimised",
                 ledger_url: str | None = None, run_name: str | None = None, field_name: str | None = None,
                 gantry: str = "simulated", port: str | None = None, capture: Capture | None = None,
-                video: bool = True, progress: Progress = no_progress) -> WeedingResult:
+                video: bool = True, progress: Progress = no_progress,
+                on_frame: Callable[[FrameResults], None] | None = None) -> WeedingResult:
     """Plan and (where a gantry and a wrist camera exist) run the weeding of one patch.
 
     Args:
@@ -220,6 +223,8 @@ def run_weeding(scene_path: str | Path, out: str | Path, *, config_path: str | P
         capture: The wrist camera for a real gantry (``capture(T_gantry_camera) -> RGBDImage``).
         video: Write ``cycle.mp4``.
         progress: Called with ``(step, total)``.
+        on_frame: A results sink (a bag, the live view) given the plan over the top image, then the gantry's
+            state over the cycle (:mod:`rowsight.apps.weed_results`), after the cycle ran.
 
     Raises:
         InputError: A bad scene, config or combination (a real scene on the simulated gantry), one line.
@@ -244,7 +249,7 @@ def run_weeding(scene_path: str | Path, out: str | Path, *, config_path: str | P
     doc = plan_document(scene, plants, plan, cfg, estimates, perception_ms)
     files = [write_plan(out_dir, doc)]
     progress(2, 4)
-    cycle, message = None, ""
+    cycle, message, t0_s = None, "", 0.0
     driver, on_grasp = None, None
     if gantry == "simulated":
         if not scene.simulated:
@@ -271,12 +276,17 @@ def run_weeding(scene_path: str | Path, out: str | Path, *, config_path: str | P
         wrist_detector = RGBDPlantDetector(replace(det_cfg, row_prior=False))
         wrist = DetectorWristCheck(wrist_detector, plan.keep_outs,
                                    min_grasp_above_soil_m=cfg.min_grasp_above_soil_m)
-        cycle = _run_cycle(out_dir, scene, plants, plan, cfg, driver, wrist, capture, on_grasp, ledger_url,
+        cycle, t0_s = _run_cycle(out_dir, scene, plants, plan, cfg, driver, wrist, capture, on_grasp, ledger_url,
                            run_name, field_name)
         message = cycle.message
         files.append(out_dir / "cycle.json")
     progress(3, 4)
     files += write_weeding_sinks(out_dir, scene, plants, doc, cycle, video=video)
+    if on_frame is not None:
+        from rowsight.apps.weed_results import weeding_results
+
+        for res in weeding_results(scene, plants, doc, cycle, t0_s):
+            on_frame(res)
     progress(4, 4)
     crops = int(plants.is_crop.sum())
     return WeedingResult(out_dir, len(plants), crops, len(plants) - crops, len(plan.targets), len(plan.excluded),

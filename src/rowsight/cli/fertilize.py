@@ -8,6 +8,8 @@ from typing import Annotated
 import typer
 
 from rowsight.cli.progress import progress_bar
+from rowsight.cli.report_option import ReportOption, command_line
+from rowsight.cli.sink_options import Live, OutBag, open_sinks
 
 
 def fertilize(
@@ -30,6 +32,8 @@ def fertilize(
     threads: Annotated[int | None, typer.Option(help="CPU threads for OpenCV (1: one core, as the speed floor "
                                                      "is measured).")] = None,
     video: Annotated[bool, typer.Option("--video/--no-video", help="Write fertilize.mp4.")] = True,
+    out_bag: OutBag = None,
+    live: Live = None,
 ) -> None:
     """Detect and characterise each plant through the tilted camera, decide from NDVI, plan each plant's cone
     path, run the arm and record every plant fertilized in the ledger (exactly once, resumable).
@@ -38,17 +42,19 @@ def fertilize(
     """
     from rowsight.apps.fertilize import run_fertilize
 
-    with progress_bar("fertilize") as progress:
+    with open_sinks(out_bag, live, typer.echo) as sinks, progress_bar("fertilize") as progress:
         result = run_fertilize(source, out, config_path=config, order=order, ndvi_source=ndvi, ledger_url=ledger,
                                run_name=run_name, field_name=field, threads=threads, video=video,
-                               progress=progress)
+                               progress=progress, on_frame=sinks or None)
     typer.echo(result.summary())
 
 
 def eval_fertilize(
+    ctx: typer.Context,
     gt: Annotated[Path, typer.Option("--gt", help="Simulated strips scene folder (with gt/).")],
     run: Annotated[Path, typer.Option("--run", help="The run folder rowsight fertilize wrote.")],
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the evaluation as JSON.")] = None,
+    report: ReportOption = None,
 ) -> None:
     """Class accuracy, radius and centre errors (paper eq. 2), ms per frame, fertilizer applied vs needed."""
     from rowsight.apps.common import write_json
@@ -69,3 +75,8 @@ def eval_fertilize(
     if json_out is not None:
         write_json(json_out, ev.to_dict())
         typer.echo(f"wrote {json_out}")
+    if report is not None:
+        from rowsight.apps.eval_reports import write_fertilize_report
+
+        write_fertilize_report(report, ev, gt=gt, run=run, command=command_line(ctx))
+        typer.echo(f"wrote {report}")

@@ -14,9 +14,15 @@ from typing import Annotated
 
 import typer
 
+from rowsight.cli.calibrate import calibrate
+from rowsight.cli.console import ConsoleOption, attached_console, chain_sinks, console
 from rowsight.cli.fertilize import eval_fertilize, fertilize
+from rowsight.cli.labels import labels_app
 from rowsight.cli.nav import eval_nav, eval_rows, eval_vo, navigate, rows, simulate_corridor, vo
+from rowsight.cli.options import BAG_SOURCE_HELP, DepthTopicOption, OdometryTopicOption, TopicOption, bag_topics
 from rowsight.cli.progress import progress_bar
+from rowsight.cli.report_option import ReportOption, command_line
+from rowsight.cli.sink_options import Live, OutBag, expand_live_flag, open_sinks, spray_sink
 from rowsight.cli.train import train_app
 from rowsight.cli.weeding import eval_weeding, weed
 
@@ -35,7 +41,10 @@ app.add_typer(eval_app, name="eval")
 ledger_app = typer.Typer(help="Inspect and export the treatment ledger.", no_args_is_help=True)
 app.add_typer(ledger_app, name="ledger")
 app.add_typer(train_app, name="train")
+app.add_typer(labels_app, name="labels")
+app.command("calibrate")(calibrate)
 app.command("weed")(weed)
+app.command("console")(console)
 eval_app.command("weeding")(eval_weeding)
 app.command("fertilize")(fertilize)
 eval_app.command("fertilize")(eval_fertilize)
@@ -170,8 +179,12 @@ DETECTOR_FLAGS = {"model": "--model", "names": "--names", "crop": "--crop", "thr
 
 @app.command("detect")
 def detect(
-    source: Annotated[Path, typer.Argument(help="Video file, image folder or MOTChallenge sequence folder.")],
+    source: Annotated[Path, typer.Argument(help="Video file, image folder, MOTChallenge sequence folder "
+                                                f"{BAG_SOURCE_HELP}.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder.")],
+    topic: TopicOption = None,
+    depth_topic: DepthTopicOption = None,
+    odometry_topic: OdometryTopicOption = None,
     detector: Annotated[str, typer.Option(help="Detector: vegetation (default), crops (vegetation + crop size "
                                                "prior) or onnx (a YOLO model, --model).")] = "vegetation",
     model: Annotated[Path | None, typer.Option(help="YOLO ONNX model (v5/v8/11, detection or segmentation) for "
@@ -195,6 +208,8 @@ def detect(
     row_prior: Annotated[bool, typer.Option("--row-prior", help="With --crop: the crop row fitted to each frame's "
                                                                 "plants vetoes crops off it and rescues weeds "
                                                                 "in its gaps.")] = False,
+    out_bag: OutBag = None,
+    live: Live = None,
 ) -> None:
     """Detect plants; write det.txt (MOTChallenge), detections.json (COCO), optional masks, classes and overlay.
 
@@ -210,9 +225,11 @@ def detect(
     if masks and "return_masks" in detector_fields(detector):
         options["return_masks"] = True
     det = build_detector(detector, None, config, options=options, flags=DETECTOR_FLAGS)
-    with progress_bar("detecting") as progress:
+    with (open_sinks(out_bag, live, _echo, source, bag_topics(topic, depth_topic, odometry_topic)) as sinks,
+          progress_bar("detecting") as progress):
         res = run_detect(source, out, detector=det, write_masks=masks, overlay=overlay, progress=progress,
-                         class_maps=crop is not None and masks)
+                         class_maps=crop is not None and masks, on_frame=sinks or None,
+                         topics=bag_topics(topic, depth_topic, odometry_topic))
     skipped = ", ".join(f"{k}: {v}" for k, v in res.skipped.items() if v)
     _echo(f"{res.frames} frames, {res.detections} detections → {res.det_path}, {res.coco_path}"
           + (f" (skipped {skipped})" if skipped else ""))
@@ -220,9 +237,12 @@ def detect(
 
 @app.command("track")
 def track(
-    source: Annotated[Path, typer.Argument(help="MOTChallenge sequence folder, video, image folder, or a folder "
-                                                "without images when --detections is given.")],
+    source: Annotated[Path, typer.Argument(help="MOTChallenge sequence folder, video, image folder, a folder "
+                                                f"without images when --detections is given, {BAG_SOURCE_HELP}.")],
     out: Annotated[Path, typer.Option("--out", help="Output tracker file (MOTChallenge).")],
+    topic: TopicOption = None,
+    depth_topic: DepthTopicOption = None,
+    odometry_topic: OdometryTopicOption = None,
     tracker: Annotated[str, typer.Option(help="Tracker: fieldmap (default), lettucetrack or sort.")] = "fieldmap",
     detections: Annotated[Path | None, typer.Option(help="MOTChallenge detection file (else det/det.txt, "
                                                           "else --detector on the images).")] = None,
@@ -240,6 +260,8 @@ def track(
     assume_camera: Annotated[str | None, typer.Option(help="HEIGHT_M,FOCAL_PX of a downward camera to assume "
                                                            "when there is no calibration (else the reference "
                                                            "rig is assumed, with a warning).")] = None,
+    out_bag: OutBag = None,
+    live: Live = None,
 ) -> None:
     """Give every plant one id; write frame,id,left,top,width,height,score,-1,visibility,-1 rows."""
     from rowsight.apps.common import check_detector_name, detector_choice
@@ -247,21 +269,25 @@ def track(
 
     check_detector_name(detector)
     det = detector_choice(detector, config, {"model": str(model)} if model is not None else {}, DETECTOR_FLAGS)
-    with progress_bar("tracking") as progress:
+    with (open_sinks(out_bag, live, _echo, source, bag_topics(topic, depth_topic, odometry_topic)) as sinks,
+          progress_bar("tracking") as progress):
         res = run_track(source, out, tracker=tracker, detections=detections, odometry=odometry, camera=camera,
                         use_images=not no_images, detector=det, progress=progress, config=config,
-                        assume_camera=assume_camera, warn=_warn)
+                        assume_camera=assume_camera, warn=_warn, on_frame=sinks or None,
+                        topics=bag_topics(topic, depth_topic, odometry_topic))
     mode = "images + detections" if res.used_images else "detections only"
     _echo(f"{res.frames} frames ({mode}), {res.ids} plant ids, {res.rows} rows → {res.out_path}")
 
 
 @eval_app.command("mot")
 def eval_mot(
+    ctx: typer.Context,
     gt: Annotated[Path, typer.Option("--gt", help="MOTChallenge sequence folder (or a folder of them).")],
     tracks: Annotated[Path, typer.Option("--tracks", help="Tracker file, or a folder of <seq>.txt.")],
     json_out: Annotated[Path | None, typer.Option("--json", help="Write all metrics as JSON.")] = None,
     backend: Annotated[str, typer.Option(help="Metrics library: motrics (default, installed with rowsight) or "
                                               "trackeval (the reference, if installed); same numbers.")] = "motrics",
+    report: ReportOption = None,
 ) -> None:
     """HOTA, DetA, AssA, MOTA, IDF1, IDSW (TrackEval's metrics) and spray-once counts per ground-truth plant."""
     from rowsight.apps.common import write_json
@@ -277,13 +303,21 @@ def eval_mot(
               f"{s.plants:8d}{s.sprayed_once:6d}{s.sprayed_multiple:8d}{s.missed:8d}{s.merged_ids:8d}")
     if json_out is not None:
         write_json(json_out, {k: v.as_dict() for k, v in results.items()})
+    if report is not None:
+        from rowsight.apps.eval_reports import write_mot_report
+
+        write_mot_report(report, results, gt=gt, tracks=tracks, command=command_line(ctx))
 
 
 @app.command("spray")
 def spray(
-    source: Annotated[Path, typer.Argument(help="MOTChallenge sequence folder, video or image folder.")],
+    source: Annotated[Path, typer.Argument(help="MOTChallenge sequence folder, video, image folder "
+                                                f"{BAG_SOURCE_HELP}.")],
     ledger: Annotated[str, typer.Option("--ledger", help="sqlite:///path.db or postgresql://user@host/db")],
     out: Annotated[Path, typer.Option("--out", help="Output folder (valve_events.csv, nozzles.yaml).")],
+    topic: TopicOption = None,
+    depth_topic: DepthTopicOption = None,
+    odometry_topic: OdometryTopicOption = None,
     tracker: Annotated[str, typer.Option(help="Tracker (must support resuming): fieldmap.")] = "fieldmap",
     nozzles: Annotated[Path | None, typer.Option(help="Boom YAML (default: configs/nozzles.yaml).")] = None,
     run: Annotated[str | None, typer.Option("--run", help="Run name in the ledger; the same name resumes it "
@@ -310,6 +344,9 @@ def spray(
                                                      "detector keys to change).")] = None,
     commit_frames: Annotated[int, typer.Option(help="At most this many frames per ledger commit (a valve "
                                                     "command always commits first; 1: every frame).")] = 30,
+    out_bag: OutBag = None,
+    live: Live = None,
+    console_port: ConsoleOption = None,
 ) -> None:
     """Treat every plant exactly once; record into the ledger; resume after a crash with the same command."""
     from rowsight.act.session import CommitGrouping
@@ -320,11 +357,15 @@ def spray(
     det = detector_choice(detector, config, {"model": str(model)} if model is not None else {}, DETECTOR_FLAGS)
     opts = driver_options(driver, driver_option or [], port)
     grouping = CommitGrouping(max_frames=commit_frames)
-    with progress_bar("spraying") as progress:
+    with (open_sinks(out_bag, live, _echo, source, bag_topics(topic, depth_topic, odometry_topic)) as sinks,
+          attached_console(console_port, ledger, field, nozzles, _echo) as attached,
+          progress_bar("spraying") as progress):
+        on_frame = chain_sinks(spray_sink(sinks, nozzles), attached.on_frame if attached is not None else None)
         res = run_spray(source, ledger, out, tracker=tracker, nozzles=nozzles, run_name=run, field_name=field,
                         detections=detections, odometry=odometry, camera=camera, use_images=not no_images,
                         driver=driver, driver_options=opts, progress=progress, assume_camera=assume_camera,
-                        detector=det, config=config, grouping=grouping, warn=_warn)
+                        detector=det, config=config, grouping=grouping, warn=_warn,
+                        on_frame=on_frame, topics=bag_topics(topic, depth_topic, odometry_topic))
     _echo(res.summary())
 
 
@@ -389,6 +430,7 @@ def ledger_migrate(ledger: Annotated[str, typer.Option("--ledger", help="Ledger 
 
 @eval_app.command("spray")
 def eval_spray(
+    ctx: typer.Context,
     gt: Annotated[Path, typer.Option("--gt", help="Simulated sequence folder (poses.csv, plants.csv).")],
     events: Annotated[Path, typer.Option("--events", help="valve_events.csv (nozzles.yaml beside it).")],
     nozzles: Annotated[Path | None, typer.Option(help="Boom YAML (default: nozzles.yaml beside the events).")] = None,
@@ -396,6 +438,7 @@ def eval_spray(
     valve_times: Annotated[str, typer.Option(help="auto: the valves' actual switching times (valve_actual.csv "
                                                   "beside the events) when present, else the planner's; "
                                                   "actual; intended.")] = "auto",
+    report: ReportOption = None,
 ) -> None:
     """Per plant: sprayed area fraction and sprays; double sprays, sprays on bare soil, chemical use."""
     from rowsight.apps.common import write_json
@@ -413,6 +456,10 @@ def eval_spray(
           f"({ev.blanket_ml:.1f} ml)")
     if json_out is not None:
         write_json(json_out, ev.as_dict())
+    if report is not None:
+        from rowsight.apps.eval_reports import write_spray_report
+
+        write_spray_report(report, ev, gt=gt, events=events, nozzles=nozzles, command=command_line(ctx))
 
 
 @app.command("demo")
@@ -466,7 +513,7 @@ def main(argv: list[str] | None = None) -> None:
     """Run the CLI; user errors → one line on stderr and exit code 2."""
     from rowsight.core.errors import RowsightError
 
-    args = sys.argv[1:] if argv is None else argv
+    args = expand_live_flag(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     try:
         app(args=args, prog_name="rowsight", standalone_mode=True)

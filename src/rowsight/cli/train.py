@@ -29,14 +29,19 @@ def detector(
     width: Annotated[int, typer.Option(help="Network width (channels of the first stage).")] = 32,
     seed: Annotated[int, typer.Option(help="Seed of initialisation, sampling and augmentation.")] = 0,
     threads: Annotated[int, typer.Option(help="PyTorch CPU threads.")] = 2,
+    dataset: Annotated[Path | None, typer.Option(help="Your labelled images: a YOLO dataset folder or a COCO .json "
+                                                      "(rowsight labels convert makes either); with --sim-images 0 "
+                                                      "the model gets its class names.")] = None,
+    dataset_images: Annotated[Path | None, typer.Option(help="The COCO dataset's images (default: the .json's "
+                                                             "folder).")] = None,
 ) -> None:
-    """Train the plant detector on the simulator (and CWFID / Skopje when given); write an ONNX model."""
+    """Train the plant detector on the simulator (and CWFID / Skopje / your --dataset when given); write ONNX."""
     from rowsight.cli.progress import progress_bar
     from rowsight.train.command import DetectorTraining, train_detector, training_config
 
     cfg = training_config(iterations, batch, crop_px, seed, threads, width, input_px)
     job = DetectorTraining(out, sim_images, sim_seed, cwfid, skopje, folds,
-                           None if hold_out_fold < 0 else hold_out_fold, input_px, cfg)
+                           None if hold_out_fold < 0 else hold_out_fold, input_px, cfg, dataset, dataset_images)
     command = "rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     with progress_bar("training") as progress:
         path = train_detector(job, command, lambda i, n, _loss: progress(i, n))

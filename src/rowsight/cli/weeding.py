@@ -8,6 +8,8 @@ from typing import Annotated
 import typer
 
 from rowsight.cli.progress import progress_bar
+from rowsight.cli.report_option import ReportOption, command_line
+from rowsight.cli.sink_options import Live, OutBag, open_sinks
 
 
 def weed(
@@ -27,24 +29,34 @@ def weed(
                                              "the Python API).")] = "simulated",
     port: Annotated[str | None, typer.Option(help="Serial port of the GRBL controller.")] = None,
     video: Annotated[bool, typer.Option("--video/--no-video", help="Write cycle.mp4.")] = True,
+    out_bag: OutBag = None,
+    live: Live = None,
 ) -> None:
     """Find crops and weeds in the top camera's RGB-D, plan the picks, run the weeding cycle, write the report.
+
+    With --out-bag/--live: the top image with the plan's overlay, then the gantry (tool, gripper, each target's
+    state) over the cycle's clock on /rowsight/gantry.
 
     Example: rowsight simulate weeding --seed 3 --out runs/patch3 && rowsight weed runs/patch3 --out runs/weed3
     """
     from rowsight.apps.weed import run_weeding
+    from rowsight.apps.weed_results import paced
 
-    with progress_bar("weeding") as progress:
+    with open_sinks(out_bag, live, typer.echo) as sinks, progress_bar("weeding") as progress:
+        # the simulated clock runs faster than real time: a live view replays the cycle at the gantry's pace
+        on_frame = (paced(sinks) if live is not None else sinks) if sinks else None
         result = run_weeding(scene, out, config_path=config, strategy=strategy, ledger_url=ledger,
                              run_name=run_name, field_name=field, gantry=gantry, port=port, video=video,
-                             progress=progress)
+                             progress=progress, on_frame=on_frame)
     typer.echo(result.summary())
 
 
 def eval_weeding(
+    ctx: typer.Context,
     gt: Annotated[Path, typer.Option("--gt", help="Simulated scene folder (with gt/).")],
     run: Annotated[Path, typer.Option("--run", help="The run folder rowsight weed wrote.")],
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the evaluation as JSON.")] = None,
+    report: ReportOption = None,
 ) -> None:
     """Crops damaged, weeds picked, weeds/min, weed over-estimation, detection and identification rates."""
     from rowsight.apps.common import write_json
@@ -62,3 +74,7 @@ def eval_weeding(
     typer.echo("floors: " + ", ".join(f"{k} {'met' if v else 'NOT met'}" for k, v in ev.floors.items()))
     if json_out is not None:
         write_json(json_out, ev.as_dict())
+    if report is not None:
+        from rowsight.apps.eval_reports import write_weeding_report
+
+        write_weeding_report(report, ev, gt=gt, run=run, command=command_line(ctx))

@@ -84,6 +84,31 @@ def rle_decode(rle: Mapping[str, Any], source: str | Path | None = None,
     return flat.reshape((h, w), order="F")
 
 
+def polygon_mask(polygon_px: NDArray[np.floating], size: tuple[int, int]) -> NDArray[np.bool_]:
+    """The ``(H, W)`` mask of the pixels whose centres a polygon ``(K, 2)`` covers (pixels, edges at integers,
+    as ``bbox``); *size* is ``(width, height)``."""
+    from skimage.draw import polygon
+
+    w, h = size
+    pts = np.asarray(polygon_px, dtype=np.float64).reshape(-1, 2) - 0.5  # pixel-centre coordinates
+    m = np.zeros((h, w), bool)
+    rr, cc = polygon(pts[:, 1], pts[:, 0], shape=(h, w))
+    m[rr, cc] = True
+    return m
+
+
+def _polygons_rle(seg: list[Any], source: Path, where: str, image: CocoImage) -> Rle:
+    """COCO polygons ``[[x1, y1, x2, y2, x3, y3, ...], ...]`` (labelling tools' ground truth) as one RLE mask."""
+    ok = all(isinstance(q, list) and len(q) >= 6 and len(q) % 2 == 0 and all(_is_num(v) for v in q) for q in seg)
+    if not ok:
+        raise InputError(source, f"{where} as an RLE object {{size, counts}} or polygons [[x1, y1, x2, y2, x3, y3, "
+                         "...], ...] (3 points or more)", short_repr(seg))
+    mask = np.zeros((image.height, image.width), bool)
+    for q in seg:
+        mask |= polygon_mask(np.asarray(q, dtype=np.float64), (image.width, image.height))
+    return rle_encode(mask)
+
+
 # ------------------------------------------------------------------------------------------------ records
 @dataclass(frozen=True)
 class CocoImage:
@@ -286,7 +311,9 @@ def _annotation(a: Mapping[str, Any], i: int, p: Path, images: Mapping[int, Coco
     if "iscrowd" in a:
         _field(a, "iscrowd", _is_int(a["iscrowd"]) and a["iscrowd"] in (0, 1), p, w, "0 or 1")
     seg = a.get("segmentation")
-    if seg is not None:
+    if isinstance(seg, list):  # polygons; [] (no segmentation) in many ground-truth files
+        seg = _polygons_rle(seg, p, f"{w}.segmentation", images[iid]) if seg else None
+    elif seg is not None:
         if not isinstance(seg, Mapping):
             raise InputError(p, f"{w}.segmentation as an RLE object {{size, counts}}", short_repr(seg))
         mask = rle_decode(seg, p, f"{w}.segmentation")
@@ -306,8 +333,9 @@ def _annotation(a: Mapping[str, Any], i: int, p: Path, images: Mapping[int, Coco
 def read_coco(path: str | Path) -> CocoDetections:
     """Read and check a detections file (written by :class:`CocoWriter`, or any COCO file with RLE masks).
 
-    ``score`` defaults to 1 and ``area`` to the box's when absent (ground-truth files); segmentations must be
-    uncompressed RLE (polygons and compressed RLE strings are refused).
+    ``score`` defaults to 1 and ``area`` to the box's when absent (ground-truth files); segmentations are
+    uncompressed RLE or polygons (labelling tools' files: rasterised to RLE over the pixel centres they cover;
+    ``[]`` is none); compressed RLE strings are refused.
 
     Raises:
         InputError: Missing, too large or invalid JSON, or a malformed entry: one line naming the file and the
@@ -339,5 +367,5 @@ def read_coco(path: str | Path) -> CocoDetections:
     return CocoDetections(images, anns, categories)
 
 
-__all__ = ["MAX_COCO_BYTES", "CocoAnnotation", "CocoDetections", "CocoImage", "CocoWriter", "read_coco",
-           "rle_decode", "rle_encode", "write_coco"]
+__all__ = ["MAX_COCO_BYTES", "CocoAnnotation", "CocoDetections", "CocoImage", "CocoWriter", "polygon_mask",
+           "read_coco", "rle_decode", "rle_encode", "write_coco"]

@@ -2,12 +2,13 @@
 
 A :class:`FrameFeed` joins
 
-* a **source**: a video, an image folder, a MOTChallenge sequence folder, or a folder with detections only
-  (no images: a ``det/det.txt`` or an explicit detection file);
+* a **source**: a video, an image folder, a MOTChallenge sequence folder, a ROS bag (its topics as
+  :class:`~rowsight.io.bags.source.BagTopics`), or a folder with detections only (no images: a ``det/det.txt``
+  or an explicit detection file);
 * **detections**: a MOTChallenge detection file, or an injected detector (anything with
   ``detect(frame) -> Detections``; the feed never builds one, so ``io`` needs no detector code);
 * **odometry**: an :class:`~rowsight.io.odometry.OdometryTrack`, by frame;
-* **depth**: a slot for RGB-D sources (``None`` today),
+* **depth**: the aligned depth image of RGB-D sources (a ROS bag with a depth topic), else ``None``,
 
 and yields one typed :class:`FeedItem` per frame, in frame order, from any frame on (:meth:`FrameFeed.iter_from`,
 for resuming). Frame numbers are 1-based, as in MOTChallenge files (frame *k* is the source's index *k − 1*).
@@ -22,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,9 +33,13 @@ from rowsight.core.errors import InputError
 from rowsight.core.frame import Frame, Odometry
 from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
 from rowsight.io.background import background
+from rowsight.io.bags import is_bag
 from rowsight.io.mot import MotRecords, SeqInfo, read_mot, read_seqinfo
 from rowsight.io.odometry import OdometryTrack
 from rowsight.io.sources import SourceStats, open_source
+
+if TYPE_CHECKING:
+    from rowsight.io.bags.source import BagTopics
 
 #: The most frames a detections-only feed without ``seqinfo.ini`` may announce (about 9 h at 30 Hz).
 MAX_FEED_FRAMES = 1_000_000
@@ -60,7 +65,8 @@ class FeedItem:
         frame_obj: The decoded frame (image, index, name), or ``None`` for a detections-only feed.
         detections: This frame's detections (from the file, or the injected detector).
         odometry: Wheel odometry at this frame, when the feed has any.
-        depth: ``(H, W)`` depth image, metres, for RGB-D sources; ``None`` today.
+        depth: ``(H, W)`` float32 depth image aligned with the frame, metres (NaN: none), for RGB-D sources (a bag
+            with a depth topic); ``None`` otherwise, or when the frame's depth is missing.
     """
 
     frame: int
@@ -77,13 +83,16 @@ class FeedItem:
 
 
 def source_has_images(source: Path) -> bool:
-    """Whether *source* (video, image folder, MOTChallenge folder) has images, rather than detections only.
+    """Whether *source* (video, image folder, MOTChallenge folder, ROS bag) has images, rather than detections only.
 
     Raises:
         InputError: *source* does not exist.
     """
     if not source.exists():
-        raise InputError(source, "a video file, an image folder or a MOTChallenge sequence folder", "no such path")
+        raise InputError(source, "a video file, an image folder, a MOTChallenge sequence folder or a ROS bag",
+                         "no such path")
+    if is_bag(source):
+        return True
     if source.is_file():
         return source.suffix.lower() not in (".txt", ".csv")
     if (source / "seqinfo.ini").is_file():
@@ -129,6 +138,8 @@ class FrameFeed:
             current one: decoding and detection run in two worker threads (OpenCV releases the interpreter
             lock while it decodes and filters); 0: everything in the caller's thread. The items and their order
             are the same either way.
+        topics: A bag's topics (image, depth, odometry); with an odometry topic and no *odometry*, the feed's
+            odometry is the bag's at each image's time.
 
     Raises:
         InputError: *source* is missing; neither images nor a detection file; a detection file naming
@@ -143,6 +154,7 @@ class FrameFeed:
         odometry: OdometryTrack | None = None,
         use_images: bool = True,
         prefetch: int = 0,
+        topics: BagTopics | None = None,
     ) -> None:
         if isinstance(prefetch, bool) or int(prefetch) != prefetch or not 0 <= prefetch <= MAX_PREFETCH:
             raise InputError(None, f"a prefetch of 0..{MAX_PREFETCH} frames", repr(prefetch))
@@ -164,13 +176,21 @@ class FrameFeed:
         #: Runs on each image when there is no detection file (may be set after construction: a detector is
         #: often built with the camera, whose assumed image size comes from the feed).
         self.detector = detector if rec is None else None
+        self.topics = topics
         self.odometry = odometry
+        if topics is not None and topics.any() and not is_bag(self.source):
+            raise InputError(self.source, "a ROS bag for --topic, --depth-topic or --odometry-topic",
+                             "another kind of source")
         self.reads_images = self.has_images and (use_images or rec is None)
         self.frame_rate_hz = self.seqinfo.frame_rate_hz if self.seqinfo is not None else DEFAULT_FRAME_RATE_HZ
         self.stats = SourceStats()
         self.total_frames: int | None = self._detection_frames() if not self.reads_images else None
         if self.reads_images:
             self.total_frames = self.seqinfo.seq_length if self.seqinfo is not None else None
+        if is_bag(self.source):  # its topics checked, its rate, length and odometry known before the first frame
+            with open_source(self.source, topics=topics, odometry=odometry) as src:
+                self.frame_rate_hz, self.total_frames = src.frame_rate_hz, src.num_frames
+                self.odometry = src.odometry
 
     def _detection_frames(self) -> int:
         """Frames of a detections-only feed, bounded by the sequence (or :data:`MAX_FEED_FRAMES`)."""
@@ -193,7 +213,7 @@ class FrameFeed:
             return (self.seqinfo.width_px, self.seqinfo.height_px)
         if not self.has_images:
             return None
-        with open_source(self.source) as src:
+        with open_source(self.source, topics=self.topics) as src:
             if src.image_size is None:
                 first = next(iter(src), None)
                 return None if first is None else (int(first.image.shape[1]), int(first.image.shape[0]))
@@ -228,17 +248,19 @@ class FrameFeed:
         """Whether detections come from a detector (there is no detection file)."""
         return self._records is None
 
-    def _frames(self, start: int) -> Iterator[Frame]:
-        """Decoded frames from index ``start - 1`` on (the source's frame rate, length and stats land here)."""
-        with open_source(self.source) as src:
+    def _frames(self, start: int) -> Iterator[tuple[Frame, NDArray[np.float32] | None]]:
+        """Decoded frames from index ``start - 1`` on, each with its depth (the source's frame rate, length and
+        stats land here)."""
+        with open_source(self.source, topics=self.topics) as src:
             self.frame_rate_hz = src.frame_rate_hz
             self.total_frames = src.num_frames
             try:
-                yield from src.iter_from(start - 1)
+                yield from src.iter_with_depth(start - 1)
             finally:
                 self.stats = src.stats
 
-    def _item(self, frame: Frame) -> FeedItem:
+    def _item(self, frame_depth: tuple[Frame, NDArray[np.float32] | None]) -> FeedItem:
+        frame, depth = frame_depth
         f = frame.index + 1
         if self._records is not None:
             dets = self._file_detections(f)
@@ -246,7 +268,7 @@ class FrameFeed:
             assert self.detector is not None
             dets = self.detector.detect(frame)
         odo = self.odometry.at_frame(frame.index) if self.odometry is not None else None
-        return FeedItem(f, frame.t_s, frame, dets, odo)
+        return FeedItem(f, frame.t_s, frame, dets, odo, depth)
 
     def _check_detections(self) -> None:
         if self._records is None and self.detector is None:
@@ -267,7 +289,10 @@ class FrameFeed:
         return background(_mapped(self._item, frames), self.prefetch, "rowsight-detect")
 
 
-def _mapped(fn: Callable[[Frame], FeedItem], frames: Iterator[Frame]) -> Iterator[FeedItem]:
+_FrameDepth = tuple[Frame, NDArray[np.float32] | None]
+
+
+def _mapped(fn: Callable[[_FrameDepth], FeedItem], frames: Iterator[_FrameDepth]) -> Iterator[FeedItem]:
     """``fn`` over *frames*, closing *frames* (and so its thread) when closed itself."""
     try:
         for frame in frames:

@@ -13,7 +13,8 @@ Problems with single frames (a file that does not decode, an image of another si
 early) are never fatal: the frame is skipped, counted in :attr:`FrameSource.stats` and logged as a
 warning (the first few of each kind individually, then one summary at the end of the iteration).
 
-Kinds are implemented in :mod:`rowsight.io.video` and :mod:`rowsight.io.images`.
+Kinds are implemented in :mod:`rowsight.io.video`, :mod:`rowsight.io.images` and (ROS bags, with an aligned
+depth image per frame through :meth:`FrameSource.iter_with_depth`) :mod:`rowsight.io.bags.source`.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ as DEFAULT_FRAME_RATE_HZ  # 
 from rowsight.io.odometry import OdometryTrack, read_odometry_csv
 
 if TYPE_CHECKING:
+    from rowsight.io.bags.source import BagTopics
     from rowsight.io.mot import SeqInfo
 
 log = logging.getLogger(__name__)
@@ -56,12 +58,15 @@ class SourceStats:
         undecodable: Files (or video frames) that failed to decode; skipped.
         not_image: Files in an image folder without an image extension; skipped when listing.
         size_mismatch: Images whose size differs from the first frame's; skipped.
+        depth_missing: Frames of an RGB-D source (a bag with a depth topic) without a usable depth image within
+            the tolerance; the frame is kept, its depth is ``None``.
     """
 
     frames: int = 0
     undecodable: int = 0
     not_image: int = 0
     size_mismatch: int = 0
+    depth_missing: int = 0
 
     def skipped(self) -> int:
         """Total number of skipped inputs (all reasons)."""
@@ -80,6 +85,8 @@ class RawFrame(NamedTuple):
         image: The decoded image, or ``None`` when decoding failed.
         reason: Why decoding failed (``None`` when it did not).
         where: Full location for messages (path, or path and frame).
+        t_s: The frame's time stamp (s) when the kind has its own clock (bags); ``None``: ``index / rate``.
+        depth: ``(H, W)`` float32 depth image aligned with the frame, metres (bags with a depth topic).
     """
 
     index: int
@@ -87,6 +94,8 @@ class RawFrame(NamedTuple):
     image: NDArray[np.uint8] | None
     reason: str | None
     where: str
+    t_s: float | None = None
+    depth: NDArray[np.float32] | None = None
 
 
 def _load_odometry(odometry: OdometryTrack | str | Path | None) -> OdometryTrack | None:
@@ -169,6 +178,13 @@ class FrameSource(ABC):
     def iter_from(self, start_index: int = 0) -> Iterator[Frame]:
         """Iterate the frames whose index is at least *start_index* (resuming a run); earlier image files
         are not decoded. The first yielded frame's size becomes the reference size."""
+        for frame, _ in self.iter_with_depth(start_index):
+            yield frame
+
+    def iter_with_depth(self, start_index: int = 0
+                        ) -> Iterator[tuple[Frame, NDArray[np.float32] | None]]:
+        """:meth:`iter_from` with each frame's aligned ``(H, W)`` float32 depth image in metres (``None`` for
+        kinds without depth, or a frame whose depth is missing)."""
         not_image = self.stats.not_image
         self.stats = stats = SourceStats(not_image=not_image)
         warned: Counter[str] = Counter()
@@ -197,7 +213,8 @@ class FrameSource(ABC):
                 continue
             odo = self.odometry.at_frame(raw.index) if self.odometry is not None else None
             stats.frames += 1
-            yield Frame(raw.image, raw.index, raw.index / self.frame_rate_hz, odometry=odo, name=raw.name)
+            t_s = raw.t_s if raw.t_s is not None else raw.index / self.frame_rate_hz
+            yield Frame(raw.image, raw.index, t_s, odometry=odo, name=raw.name), raw.depth
         if any(n > MAX_WARNINGS_PER_REASON for n in warned.values()):
             log.warning("%s: yielded %d frame(s), skipped %d undecodable and %d of another size",
                         self.path, stats.frames, stats.undecodable, stats.size_mismatch)
@@ -225,11 +242,17 @@ def open_source(
     *,
     frame_rate_hz: float | None = None,
     odometry: OdometryTrack | str | Path | None = None,
+    topic: str | None = None,
+    depth_topic: str | None = None,
+    odometry_topic: str | None = None,
+    topics: BagTopics | None = None,
 ) -> FrameSource:
-    """Open a video file, an image folder, a single image or a MOTChallenge sequence folder.
+    """Open a video file, an image folder, a single image, a MOTChallenge sequence folder or a ROS bag.
 
     Detection, in order:
 
+    * a ROS bag (:func:`rowsight.io.bags.is_bag`: a folder with ``metadata.yaml``, a ``.mcap``, ``.db3`` or
+      ``.bag`` file) → ``"bag"`` (:class:`rowsight.io.bags.source.BagSource`);
     * a folder with ``seqinfo.ini`` (or the ``seqinfo.ini`` file itself) → ``"mot"``;
     * a folder with ``img1/``, ``gt/`` or ``det/`` but no ``seqinfo.ini`` → :class:`InputError` naming
       the missing ``seqinfo.ini``;
@@ -244,15 +267,35 @@ def open_source(
         odometry: An :class:`~rowsight.io.odometry.OdometryTrack` or the path of an odometry CSV;
             ``Frame.odometry`` is then set from it by frame index. A MOT sequence's own
             ``odometry.csv`` is not attached automatically: pass it here.
+        topic: A bag's image topic (``sensor_msgs/msg/Image`` or ``CompressedImage``); default: its only one.
+        depth_topic: A bag's depth image topic (``16UC1`` mm or ``32FC1`` m), aligned with each frame.
+        odometry_topic: A bag's ``nav_msgs/msg/Odometry`` topic: ``Frame.odometry`` at each image's time.
+        topics: The three above as one :class:`~rowsight.io.bags.source.BagTopics` (not with them).
 
     Raises:
-        InputError: The path is missing, or the source is unusable as a whole (see module docs).
+        InputError: The path is missing, or the source is unusable as a whole (see module docs); topics for a
+            source that is not a bag.
     """
     # Imported here: the kind modules import this module for FrameSource.
+    from rowsight.io.bags import is_bag
     from rowsight.io.images import ImageFolderSource, MotSequenceSource, is_image_file
     from rowsight.io.video import VideoSource
 
     p = Path(path)
+    if is_bag(p):
+        from rowsight.io.bags.source import BagSource, BagTopics
+
+        if topics is not None and (topic, depth_topic, odometry_topic) != (None, None, None):
+            raise InputError(p, "bag topics as topics= or as topic=/depth_topic=/odometry_topic=", "both")
+        chosen = topics or BagTopics(image=topic, depth=depth_topic, odometry=odometry_topic)
+        return BagSource(p, topics=chosen, frame_rate_hz=frame_rate_hz, odometry=odometry)
+    given = [n for n, v in (("--topic", topic), ("--depth-topic", depth_topic),
+                            ("--odometry-topic", odometry_topic)) if v is not None]
+    if topics is not None and topics.any():
+        given.append("bag topics")
+    if given and p.exists():
+        raise InputError(p, f"a ROS bag for {given[0]} (a folder with metadata.yaml, a .mcap, .db3 or .bag file)",
+                         "another kind of source")
     if p.is_dir():
         if (p / "seqinfo.ini").exists():
             return MotSequenceSource(p, frame_rate_hz=frame_rate_hz, odometry=odometry)

@@ -3,7 +3,9 @@
 The data: ``sim_images`` simulator images (random looks from ``sim_seed``), and, when their folders are
 given, the CWFID and Skopje images that are not in the held-out fold (``hold_out_fold`` of ``folds``,
 round robin over each set's images in name order; ``None``: all of them). The held-out images' names are
-recorded in the model, so a benchmark can check that it scores a model only on images it never saw.
+recorded in the model, so a benchmark can check that it scores a model only on images it never saw. A user's
+labelled dataset (``dataset``: a YOLO folder or a COCO ``.json``, :mod:`rowsight.train.dataset`) is trained on
+whole; alone it gives the model its own class names.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import logging
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import reduce
 from operator import add
 from pathlib import Path
@@ -30,6 +32,9 @@ from rowsight.train.fit import TrainConfig, describe, export_onnx, train, update
 
 log = logging.getLogger(__name__)
 
+#: Sampling weight of the user's ``--dataset`` in a batch (against ``sim`` 0.4, ``cwfid`` 0.3, ``skopje`` 0.3 of
+#: :class:`TrainConfig`; only the sources present count).
+DATASET_WEIGHT = 0.5
 #: Images are shrunk to this longer side before augmenting (the largest zoom of a 640 px input).
 PRESCALE_PX = 1088
 
@@ -48,6 +53,8 @@ class DetectorTraining:
         hold_out_fold: The fold left out of training (``None``: train on every real image).
         input_px: The exported model's square input side.
         config: The optimisation and augmentation.
+        dataset: A labelled dataset (YOLO folder or COCO ``.json``), or ``None``.
+        dataset_images: The COCO dataset's images folder (default: the ``.json``'s folder).
     """
 
     out: Path
@@ -59,6 +66,13 @@ class DetectorTraining:
     hold_out_fold: int | None = 0
     input_px: int = 640
     config: TrainConfig = field(default_factory=TrainConfig)
+    dataset: Path | None = None
+    dataset_images: Path | None = None
+
+    @property
+    def dataset_only(self) -> bool:
+        """Trained on the user's dataset alone (the model then gets the dataset's class names)."""
+        return self.dataset is not None and self.sim_images == 0 and self.cwfid is None and self.skopje is None
 
     def __post_init__(self) -> None:
         if self.folds < 2 and self.hold_out_fold is not None:
@@ -71,12 +85,23 @@ class DetectorTraining:
             raise InputError(None, "a non-negative number of simulator images", str(self.sim_images))
 
 
-def gather(t: DetectorTraining) -> tuple[list[Sample], dict[str, Any]]:
-    """The training samples and a record of which images they are (and which were held out)."""
+def gather(t: DetectorTraining) -> tuple[list[Sample], dict[str, Any], tuple[str, ...]]:
+    """The training samples, a record of which images they are (and which were held out), and the class names."""
     samples: list[Sample] = [prescale(s, PRESCALE_PX) for s in sim_samples(t.sim_images, t.sim_seed)]
     record: dict[str, Any] = {"sim": {"images": t.sim_images, "first_look_seed": t.sim_seed}}
     samples += [prescale(s, PRESCALE_PX) for s in real_samples(t.cwfid, t.skopje, t.folds, t.hold_out_fold, record)]
-    return samples, record
+    names = CLASS_NAMES
+    if t.dataset is not None:
+        from rowsight.train.dataset import labelled_samples, onto_class_names
+
+        own, user = labelled_samples(t.dataset, t.dataset_images)
+        if t.dataset_only:
+            names = own
+        else:
+            user = onto_class_names(own, user, CLASS_NAMES, t.dataset)
+        record["dataset"] = {"path": str(t.dataset), "images": len(user), "class_names": list(own)}
+        samples += [prescale(s, PRESCALE_PX) for s in user]
+    return samples, record, names
 
 
 def train_detector(t: DetectorTraining, command: str = "",
@@ -90,11 +115,14 @@ def train_detector(t: DetectorTraining, command: str = "",
     from rowsight import __version__
 
     t0 = time.time()
-    samples, record = gather(t)
+    samples, record, names = gather(t)
     if not samples:
-        raise InputError(None, "training images (--sim-images, --cwfid or --skopje)", "none")
+        raise InputError(None, "training images (--sim-images, --cwfid, --skopje or --dataset)", "none")
     log.info("training on %d images", len(samples))
-    model = train(samples, CLASS_NAMES, t.config, progress)
+    cfg = t.config
+    if t.dataset is not None and "dataset" not in cfg.source_weights:
+        cfg = replace(cfg, source_weights={**cfg.source_weights, "dataset": DATASET_WEIGHT})
+    model = train(samples, names, cfg, progress)
     provenance = {
         "command": command,
         "rowsight": __version__,
@@ -102,11 +130,11 @@ def train_detector(t: DetectorTraining, command: str = "",
         "data": record,
         "folds": t.folds,
         "hold_out_fold": t.hold_out_fold,
-        "train_config": describe(t.config),
+        "train_config": describe(cfg),
         "train_seconds": round(time.time() - t0, 1),
-        "class_names": list(CLASS_NAMES),
+        "class_names": list(names),
     }
-    out = export_onnx(model, CLASS_NAMES, t.out, t.input_px, provenance)
+    out = export_onnx(model, names, t.out, t.input_px, provenance)
     real = [s for s in samples if s.source == "cwfid"] or [s for s in samples if s.source != "sim"] or samples
     rec, f1 = choose_thresholds(out, real)
     update_provenance(out, recommended=rec, recommended_f1_on_training_images=round(f1, 4),

@@ -8,6 +8,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.detections import Detections
 from rowsight.core.tracks import Tracks
+from rowsight.io.overlay import id_rgb
 
 GREEN = (60, 220, 60)
 RED = (40, 40, 230)
@@ -18,11 +19,10 @@ CYAN = (230, 200, 40)
 
 
 def id_color(track_id: int) -> tuple[int, int, int]:
-    """A stable, well-separated BGR colour for an id (golden-ratio hue walk)."""
-    hue = int((track_id * 0.618033988749895 % 1.0) * 179)
-    hsv = np.uint8([[[hue, 200, 255]]])
-    b, g, r = cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)[0, 0]
-    return (int(b), int(g), int(r))
+    """A stable, well-separated BGR colour for an id (:func:`rowsight.io.overlay.id_rgb`, the one home of id
+    colours, shared with the bag and live-view sinks)."""
+    r, g, b = id_rgb(track_id)
+    return (b, g, r)
 
 
 def put_label(img: NDArray[np.uint8], text: str, org: tuple[int, int], color: tuple[int, int, int],

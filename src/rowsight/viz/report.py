@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import base64
 import html
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+
+from rowsight.core.files import write_text_atomic
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:24px auto;max-width:1000px;color:#222}
@@ -18,6 +20,8 @@ table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:
 th{background:#f4f4f4}td:first-child,th:first-child{text-align:left}
 figure{display:inline-block;margin:6px}figcaption{font-size:.85em;color:#555}
 .small{color:#666;font-size:.85em}
+pre{background:#f6f6f6;border:1px solid #ddd;padding:6px 10px;white-space:pre-wrap;word-break:break-all}
+.ok{color:#2b8a3e;font-weight:bold}.fail{color:#c92a2a;font-weight:bold}
 """
 
 
@@ -45,6 +49,16 @@ class HtmlReport:
         body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r) + "</tr>" for r in rows)
         self._parts.append(f"<table><tr>{head}</tr>{body}</table>")
 
+    def code(self, text: str) -> None:
+        """A preformatted block (a command line, a file name)."""
+        self._parts.append(f"<pre>{html.escape(text)}</pre>")
+
+    def verdicts(self, checks: Mapping[str, bool]) -> None:
+        """A two-column table of named pass/fail checks (floors), "met" in green, "NOT met" in red."""
+        body = "".join(f"<tr><td>{html.escape(k)}</td><td class=\"{'ok' if v else 'fail'}\">"
+                       f"{'met' if v else 'NOT met'}</td></tr>" for k, v in checks.items())
+        self._parts.append(f"<table><tr><th>floor</th><th>result</th></tr>{body}</table>")
+
     def svg(self, svg: str) -> None:
         self._parts.append(f"<div>{svg}</div>")
 
@@ -67,4 +81,5 @@ class HtmlReport:
                 + "".join(self._parts) + "</body></html>")
 
     def write(self, path: str | Path) -> None:
-        Path(path).write_text(self.render())
+        """Write the page to *path* atomically (its folder is created)."""
+        write_text_atomic(path, self.render(), "the report")

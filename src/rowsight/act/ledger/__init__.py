@@ -36,6 +36,7 @@ from rowsight.act.ledger.base import (
     Treatment,
     ValveEvent,
 )
+from rowsight.act.ledger.events import EVENT_NAMES, ControlWatch, RunEvent, spraying_stopped
 from rowsight.act.ledger.export import ExportResult, export_report, export_treatments
 from rowsight.act.ledger.postgres import PostgresLedger, redact
 from rowsight.act.ledger.schema import SCHEMA_VERSION
@@ -87,12 +88,14 @@ def open_ledger(
 
 __all__ = [
     "BACKENDS",
+    "EVENT_NAMES",
     "RUN_IDENTITY_KEYS",
     "SAME_PLANT_TOLERANCE_M",
     "SCHEMA_VERSION",
     "TREATMENT_STATUSES",
     "VALVE_ACTIONS",
     "CommitResult",
+    "ControlWatch",
     "ExportResult",
     "FrameCommit",
     "Ledger",
@@ -100,6 +103,7 @@ __all__ = [
     "LedgerError",
     "PlantRecord",
     "PostgresLedger",
+    "RunEvent",
     "RunInfo",
     "SqliteLedger",
     "Treatment",
@@ -107,4 +111,5 @@ __all__ = [
     "export_report",
     "export_treatments",
     "open_ledger",
+    "spraying_stopped",
 ]

@@ -41,10 +41,14 @@ from __future__ import annotations
 import math
 import operator
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from types import TracebackType
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from rowsight.core.errors import InputError, RowsightError
+
+if TYPE_CHECKING:
+    from rowsight.act.ledger.events import RunEvent
 
 #: Default ``same_plant_tolerance_m`` (metres): a treated plant of another run counts as the claimed plant
 #: when its recorded position lies within the claimed plant's radius plus this distance.
@@ -62,6 +66,11 @@ class LedgerError(RowsightError):
     The message is one line naming the ledger (a PostgreSQL URL with its password redacted) and says
     whether the failed write may have been stored.
     """
+
+
+def utc_now() -> str:
+    """The current UTC time, ISO 8601 with milliseconds."""
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
 def check_name(source: str | None, what: str, value: Any) -> str:
@@ -350,7 +359,7 @@ class LedgerCheck:
         ok: True when no problem was found.
         problems: one line per problem found.
         counts: ``{"runs", "frames", "plants", "treatments", "planned", "sprayed", "failed",
-            "valve_events", "open_valves", "schema_version"}``.
+            "valve_events", "run_events", "open_valves", "schema_version"}``.
     """
 
     ok: bool
@@ -439,6 +448,28 @@ class Ledger(Protocol):
 
     def plants(self, field: str, run_id: int | None = None) -> list[PlantRecord]:
         """The field's plants (of one run when *run_id* is given), by run and id."""
+        ...
+
+    def record_event(self, kind: str, name: str, *, field: str = "default", run_id: int | None = None,
+                     detail: str = "") -> RunEvent:
+        """Record a control or an alarm (:mod:`rowsight.act.ledger.events`) in its own transaction.
+
+        Args:
+            kind, name: ``"control"`` (``stop``, ``start``, ``cart_moved``) or ``"alarm"`` (``row_lost``,
+                ``driver_fault``, ``patch_done``).
+            field: the field it concerns.
+            run_id: the run it concerns (a run of *field*), or None for every run of the field.
+            detail: short printable text (a reason; may be empty).
+
+        Raises:
+            InputError: an unknown kind or name, a bad detail, or a run not of *field*.
+        """
+        ...
+
+    def events(self, field: str | None = None, run_id: int | None = None, since_id: int | None = None,
+               kind: str | None = None) -> list[RunEvent]:
+        """Run events in id (commit) order: of *field*; that apply to run *run_id* (its own and its field's
+        field-wide ones); after event *since_id*; of *kind*."""
         ...
 
     def runs(self, field: str | None = None) -> list[RunInfo]:

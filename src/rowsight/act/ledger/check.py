@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from rowsight.act.ledger.base import LedgerCheck, LedgerError
+from rowsight.act.ledger.events import EVENT_NAMES
 from rowsight.act.ledger.schema import APP, INDEXES, SCHEMA_VERSION, TABLES
 
 if TYPE_CHECKING:
@@ -113,6 +114,12 @@ def check_ledger(led: SqlLedger) -> LedgerCheck:
         report(q("SELECT r.run_id, r.name, COUNT(*) FROM treatments t JOIN runs r ON r.run_id = t.run_id "
                  "WHERE r.finished = 1 AND t.status = 'planned' GROUP BY r.run_id, r.name ORDER BY r.run_id"),
                lambda r: f"finished run {r[0]} ({r[1]!r}) left {r[2]} treatment(s) 'planned' (sprayed or not?)")
+        report([r for r in q("SELECT event_id, kind, name FROM run_events ORDER BY event_id")
+                if r[2] not in EVENT_NAMES.get(str(r[1]), ())],
+               lambda r: f"run event {r[0]}: unknown {r[1]} {r[2]!r}")
+        report(q("SELECT e.event_id, e.run_id, e.field FROM run_events e JOIN runs r ON r.run_id = e.run_id "
+                 "WHERE r.field <> e.field ORDER BY e.event_id"),
+               lambda r: f"run event {r[0]} names run {r[1]}, which is not a run of field {r[2]!r}")
         counts["open_valves"] = _check_valves(q, problems)
     return LedgerCheck(ok=not problems, problems=tuple(problems), counts=counts)
 
@@ -139,6 +146,7 @@ def _check_meta(led: SqlLedger, q: Callable[..., list[tuple[Any, ...]]], problem
         ("plants", "SELECT COUNT(*) FROM plants"),
         ("treatments", "SELECT COUNT(*) FROM treatments"),
         ("valve_events", "SELECT COUNT(*) FROM valve_events"),
+        ("run_events", "SELECT COUNT(*) FROM run_events"),
     ):
         rows = q(sql)
         counts[key] = int(rows[0][0]) if rows else -1

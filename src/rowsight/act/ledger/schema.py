@@ -1,7 +1,7 @@
 """The ledger schema (shared by the SQLite and PostgreSQL backends), its migration, and the "is this ours?"
 check.
 
-Schema version 2::
+Schema version 3::
 
     meta(key PK, value)                         app = 'rowsight-ledger', schema_version, created_utc, …
     runs(run_id PK, field, name, meta_json, contiguous 0/1, finished 0/1, created_utc)
@@ -17,6 +17,9 @@ Schema version 2::
     valve_events(event_id PK, run_id, frame, seq, t_s, nozzle, plant_id, action)
                                                 (run_id, frame) → frames, UNIQUE (run_id, frame, seq)
     checkpoints(run_id PK → runs, frame, state_json)   (run_id, frame) → frames; latest only
+    run_events(event_id PK, field, kind, name, run_id → runs (NULL: the whole field), t_utc, detail)
+                                                INDEX run_events_field (field, event_id); the console's
+                                                controls and the robots' alarms (:mod:`rowsight.act.ledger.events`)
 
 A plant id is the id one run's tracker gave it: plants and treatments are namespaced by run, so two runs
 whose trackers both count from 1 never overwrite each other. ``treatments_once`` keeps one run from
@@ -26,7 +29,7 @@ decided by field position when the claim is committed (see :mod:`rowsight.act.le
 Version 1 keyed plants on ``(field, plant_id)`` and treatments on ``(field, plant_id, kind)``, so a second
 run's tracker ids overwrote the first run's plants. :func:`migration` rebuilds those two tables: every
 treatment keeps the plant row of its own run (the position stored in version 1 is copied when another run
-had overwritten it — that position may be the other run's).
+had overwritten it — that position may be the other run's). Version 2 → 3 adds ``run_events``.
 """
 
 from __future__ import annotations
@@ -36,12 +39,15 @@ from collections.abc import Iterable, Mapping
 from rowsight.core.errors import InputError
 
 APP = "rowsight-ledger"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 #: Oldest schema version :func:`migration` can upgrade.
 OLDEST_MIGRATABLE = 1
 
-TABLES: tuple[str, ...] = ("meta", "runs", "frames", "plants", "treatments", "valve_events", "checkpoints")
-INDEXES: tuple[str, ...] = ("treatments_once", "treatments_run", "plants_xy")
+TABLES: tuple[str, ...] = ("meta", "runs", "frames", "plants", "treatments", "valve_events", "checkpoints",
+                           "run_events")
+INDEXES: tuple[str, ...] = ("treatments_once", "treatments_run", "plants_xy", "run_events_field")
+#: Tables added by each schema version after the first (a ledger of an older version lacks them).
+ADDED_TABLES: dict[int, tuple[str, ...]] = {3: ("run_events",)}
 
 _DDL: tuple[str, ...] = (
     """CREATE TABLE meta (
@@ -123,6 +129,16 @@ _DDL: tuple[str, ...] = (
         state_json TEXT NOT NULL,
         CONSTRAINT checkpoints_frame_fk FOREIGN KEY (run_id, frame) REFERENCES frames (run_id, frame)
     )""",
+    """CREATE TABLE run_events (
+        event_id {pk},
+        field TEXT NOT NULL,
+        kind TEXT NOT NULL CONSTRAINT run_events_kind CHECK (kind IN ('control', 'alarm')),
+        name TEXT NOT NULL,
+        run_id {int} CONSTRAINT run_events_run_fk REFERENCES runs (run_id),
+        t_utc TEXT NOT NULL,
+        detail TEXT NOT NULL
+    )""",
+    "CREATE INDEX run_events_field ON run_events (field, event_id)",
 )
 
 
@@ -145,7 +161,8 @@ _COPY_TREATMENT = ("treatment_id, field, plant_id, kind, run_id, frame, t_s, dos
 def migration(from_version: int, *, pk: str, int_type: str, real: str) -> list[str]:
     """The statements that upgrade a ledger of *from_version* to :data:`SCHEMA_VERSION`, in one dialect.
 
-    Run them in one write transaction, then set ``meta.schema_version``. Version 1 → 2 rebuilds
+    Run them in one write transaction, then set ``meta.schema_version``. Version 2 → 3 creates
+    ``run_events`` (and its index); version 1 → 2 (and on to 3) rebuilds
     ``plants`` (now keyed per run) and ``treatments`` (its foreign key and unique index name the run): each
     version-1 plant row becomes the row of the run that last wrote it, and a treatment of another run gets
     a copy of that row (the only position version 1 kept). Treatment ids, and so the claim order, are kept.
@@ -159,10 +176,14 @@ def migration(from_version: int, *, pk: str, int_type: str, real: str) -> list[s
     """
     if from_version == SCHEMA_VERSION:
         return []
-    if from_version != 1:
+    if from_version not in (1, 2):
         raise InputError(None, f"a ledger schema version from {OLDEST_MIGRATABLE} to {SCHEMA_VERSION}",
                          f"schema version {from_version}")
-    new = [s for s in ddl(pk=pk, int_type=int_type, real=real)
+    statements = ddl(pk=pk, int_type=int_type, real=real)
+    to_3 = [s for s in statements if "run_events" in s]
+    if from_version == 2:
+        return to_3
+    new = [s for s in statements
            if " plants " in s or " plants_xy " in s or " treatments " in s or "ON treatments " in s]
     return [
         "CREATE TABLE plants_v1 AS SELECT * FROM plants",
@@ -181,6 +202,7 @@ def migration(from_version: int, *, pk: str, int_type: str, real: str) -> list[s
         "ORDER BY treatment_id",
         "DROP TABLE plants_v1",
         "DROP TABLE treatments_v1",
+        *to_3,
     ]
 
 
@@ -235,7 +257,8 @@ def classify(source: str, tables: Iterable[str], meta: Mapping[str, str] | None)
             source, f"ledger schema version <= {SCHEMA_VERSION} (upgrade rowsight to open it)",
             f"schema version {version}",
         )
-    missing = [t for t in TABLES if t not in user]
+    added_later = {t for v, names in ADDED_TABLES.items() if v > version for t in names}
+    missing = [t for t in TABLES if t not in user and t not in added_later]
     if missing:
         raise InputError(source, "a complete rowsight ledger", f"missing tables: {', '.join(missing)}")
     return "ledger" if version == SCHEMA_VERSION else "old"

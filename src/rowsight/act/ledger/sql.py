@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager
-from datetime import UTC, datetime
 from importlib import metadata
 from types import TracebackType
 from typing import Any, TypeVar
@@ -34,8 +33,10 @@ from rowsight.act.ledger.base import (
     Treatment,
     ValveEvent,
     check_name,
+    utc_now,
 )
 from rowsight.act.ledger.check import check_ledger
+from rowsight.act.ledger.events import EventsMixin
 from rowsight.act.ledger.schema import SCHEMA_VERSION, migration
 from rowsight.core.errors import InputError
 
@@ -56,11 +57,6 @@ def rowsight_version() -> str:
         return metadata.version("rowsight")
     except metadata.PackageNotFoundError:
         return "unknown"
-
-
-def utc_now() -> str:
-    """The current UTC time, ISO 8601 with milliseconds."""
-    return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
 def dumps(obj: Any, what: str) -> str:
@@ -97,7 +93,7 @@ _NEAR_TREATED = (
 )
 
 
-class SqlLedger:
+class SqlLedger(EventsMixin):
     """A :class:`~rowsight.act.ledger.base.Ledger` over a DB-API connection (subclassed per backend)."""
 
     _source: str

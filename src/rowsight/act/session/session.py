@@ -13,6 +13,15 @@ commit's checkpoint and redoes them, reaching the same group boundaries (they de
 on the checkpointed state), so the resumed run records what an uninterrupted run records. No command is
 ever sent for a claim that is not committed, so no plant is treated twice and no treated plant lacks its
 record.
+
+**Console controls.** Before planning each frame the session polls the ledger's ``control`` events of its
+field (:class:`rowsight.act.ledger.events.ControlWatch`; one small indexed read). After a ``stop`` (field-wide
+or for this run) it claims nothing and opens no tool: every open tool is closed (the closes are committed like any
+command), and each frame the planner plans as usual and is aborted at once, so the plants it wanted to
+treat are known; those the run never treats afterwards are reported
+(:attr:`SessionCounts.untreated_while_stopped`, a warning). A ``start`` resumes planning. A run that begins
+while its field is stopped begins stopped. An actuator fault records a ``driver_fault`` alarm in the ledger
+for the console.
 """
 
 from __future__ import annotations
@@ -24,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rowsight.act.ledger import FrameCommit, Ledger, PlantRecord, RunInfo, Treatment, ValveEvent
+from rowsight.act.ledger import ControlWatch, FrameCommit, Ledger, PlantRecord, RunInfo, Treatment, ValveEvent
 from rowsight.act.session.protocols import Actuator, PlanStepLike, ToolCommand, TreatmentPlanner
 from rowsight.act.session.state import Checkpoint, FaultRecord, SessionState
 from rowsight.core.detections import Detections
@@ -61,7 +70,8 @@ class CommitGrouping:
 
 @dataclass
 class SessionCounts:
-    """What one invocation did: frames, claims granted and refused, opens sent, events recorded, faults."""
+    """What one invocation did: frames, claims granted and refused, opens sent, events recorded, faults, and
+    the plants that passed while the console had spraying stopped and were never treated (ids)."""
 
     frames: int = 0
     claimed: int = 0
@@ -70,11 +80,23 @@ class SessionCounts:
     events: int = 0
     commits: int = 0
     faults: list[str] = field(default_factory=list)
+    untreated_while_stopped: list[int] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _Close:
+    """A tool close the session itself commands (a console stop)."""
+
+    t_s: float
+    command_t_s: float
+    nozzle: int
+    plant_id: int
+    action: str = "close"
 
 
 @dataclass(frozen=True)
 class _IdleStep:
-    """The plan of a faulted session: nothing."""
+    """The plan of a faulted or stopped session: nothing (but the closes of a stop)."""
 
     claims: tuple[int, ...] = ()
     events: tuple[ToolCommand, ...] = ()
@@ -138,6 +160,7 @@ class TreatmentSession:
         self._events: list[ValveEvent] = []
         self._treated: set[int] = set()
         self._own: set[int] = set()
+        self._controls: ControlWatch | None = None  # the console's stop/start (see *console controls*)
 
     # ------------------------------------------------------------------ start
     def begin(self) -> Detections | None:
@@ -159,7 +182,37 @@ class TreatmentSession:
             prime = Detections(np.asarray(self.state.prime_boxes, dtype=np.float64).reshape(-1, 4))
         self._treated = self.ledger.treated_ids(self.field, self.kind, run_id=self.run.run_id)
         self._own = {t.plant_id for t in self.ledger.treatments(run_id=self.run.run_id)}
+        self._read_controls()
         return prime
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the console has spraying stopped for this run (at the last frame's poll)."""
+        return self._controls is not None and self._controls.stopped
+
+    def _read_controls(self) -> bool:
+        """Poll the console's controls; True when this poll turned the run from running to stopped."""
+        if self._controls is None:
+            self._controls = ControlWatch(self.ledger, self.field, self.run.run_id)
+        if not self._controls.poll():
+            return False
+        log.warning("run '%s': the console %s spraying (control event %d)", self.run.name,
+                    "stopped" if self.stopped else "restarted", self._controls.last_id)
+        return self.stopped
+
+    def _stopped_step(self, t_s: float, pose: Pose2D, tracks: Tracks, just_stopped: bool) -> _IdleStep:
+        """A frame while stopped: the planner plans as usual and is aborted at once (no claim, no open);
+        the plants it wanted to treat are remembered. The frame the stop arrives in closes every open tool."""
+        closes = tuple(_Close(t_s, t_s, n, p) for n, p in sorted(self.state.open.items())) if just_stopped else ()
+        if just_stopped:
+            self.planner.abort(t_s)
+        shadow = self.planner.step(t_s, pose, tracks, self.is_treated)
+        self.planner.abort(t_s)
+        wanted = {int(p) for p in shadow.claims} | {int(c.plant_id) for c in shadow.events
+                                                    if c.action == "open" and c.plant_id >= 0}
+        known = set(self.state.wanted_while_stopped)
+        self.state.wanted_while_stopped.extend(sorted(wanted - known))
+        return _IdleStep(events=closes)
 
     @property
     def own_ids(self) -> set[int]:
@@ -195,8 +248,14 @@ class TreatmentSession:
         """
         pose = self.tracker.last_pose.T_field_robot
         self._pose = pose
-        plan: PlanStepLike = (self.planner.step(t_s, pose, tracks, self.is_treated) if self.state.fault is None
-                              else _IdleStep())
+        just_stopped = self._read_controls()
+        plan: PlanStepLike
+        if self.state.fault is not None:
+            plan = _IdleStep()
+        elif self.stopped:
+            plan = self._stopped_step(t_s, pose, tracks, just_stopped)
+        else:
+            plan = self.planner.step(t_s, pose, tracks, self.is_treated)
         self.state.prime_boxes = detections.xyxy.tolist()
         commands = self._record(frame, t_s, pose, tracks, plan)
         due = bool(commands) or self._group.frames >= self.grouping.max_frames or (
@@ -329,6 +388,8 @@ class TreatmentSession:
             st.fault = FaultRecord(fault.t_s, fault.reason, tuple(fault.plant_ids))
             self.counts.faults.append(fault.reason)
             self.planner.abort(t_s)
+            self.ledger.record_event("alarm", "driver_fault", field=self.field, run_id=self.run.run_id,
+                                     detail=" ".join(fault.reason.split())[:200])
 
     def _checkpoint(self) -> dict[str, object]:
         return Checkpoint(self.tracker.state_dict(), self.planner.state_dict(), self.state).to_dict()
@@ -356,6 +417,7 @@ class TreatmentSession:
                                            checkpoint=self._checkpoint()))
             self.counts.events += len(closes)
         self.actuator.close_all(t_end)
+        self._report_untreated()
         if self.state.fault is not None:
             pending = [t.plant_id for t in self.ledger.treatments(run_id=self.run.run_id) if t.status == "planned"]
             if pending:
@@ -365,6 +427,17 @@ class TreatmentSession:
                     pose.y_m, pose.yaw_rad, status_updates=tuple((p, self.kind, "failed") for p in pending),
                     checkpoint=self._checkpoint()))
         self.ledger.finish_run(self.run.run_id)
+
+    def _report_untreated(self) -> None:
+        """Plants the planner wanted to treat while stopped and this run never treated: counted and warned
+        about, never silent."""
+        treated = self.ledger.treated_ids(self.field, self.kind, run_id=self.run.run_id)  # by this run or another
+        left = sorted({p for p in self.state.wanted_while_stopped if p not in treated})
+        self.counts.untreated_while_stopped = left
+        if left:
+            log.warning("run '%s': %d plant(s) passed while the console had spraying stopped and were left "
+                        "untreated: %s", self.run.name, len(left), ", ".join(map(str, left[:20])) +
+                        (" …" if len(left) > 20 else ""))
 
     def _final_statuses(self, cut: set[int]) -> list[tuple[int, str, str]]:
         """Every claim still ``planned``: sprayed (its pass began or was acknowledged), failed, or released."""

@@ -47,6 +47,7 @@ class SessionState:
         failed: Every plant an open was refused for (never counted as treated by a neighbour's pulse).
         prime_boxes: The last frame's detection boxes ``[x1, y1, x2, y2]`` (pixels), to prime a resumed tracker.
         last_commit_t_s: Time of the last committed frame, seconds (the commit-grouping clock).
+        wanted_while_stopped: Plants the planner wanted to treat while the console had this run stopped.
     """
 
     first_seen: dict[int, tuple[int, float]] = field(default_factory=dict)
@@ -59,6 +60,7 @@ class SessionState:
     failed: list[int] = field(default_factory=list)
     prime_boxes: list[list[float]] = field(default_factory=list)
     last_commit_t_s: float | None = None
+    wanted_while_stopped: list[int] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (integer keys become strings)."""
@@ -69,7 +71,7 @@ class SessionState:
                                                       "plants": list(self.fault.plant_ids)},
             "settled": list(self.settled), "released": list(self.released), "acked": list(self.acked),
             "refused": list(self.refused), "failed": list(self.failed), "prime_boxes": self.prime_boxes,
-            "last_commit_t_s": self.last_commit_t_s,
+            "last_commit_t_s": self.last_commit_t_s, "wanted_while_stopped": list(self.wanted_while_stopped),
         }
 
     @staticmethod
@@ -86,6 +88,7 @@ class SessionState:
             failed=[int(p) for p in d["failed"]],
             prime_boxes=[[float(x) for x in b] for b in d["prime_boxes"]],
             last_commit_t_s=None if d.get("last_commit_t_s") is None else float(d["last_commit_t_s"]),
+            wanted_while_stopped=[int(p) for p in d.get("wanted_while_stopped", [])],
         )
 
 

@@ -310,7 +310,9 @@ class WeedingCycle:
                 self.driver.stop()
                 stop = f"safe stop going home ({res.reason})"
         if not stop:
-            self._claims.finish()
+            self._claims.finish()  # the operator's console shows the notice until the cart moved
+            self.ledger.record_event("alarm", "patch_done", field=self.field, run_id=self._claims.run_id,
+                                     detail=PATCH_DONE)
         return self._result(outcomes, set(restored), resumed, bool(stop), stop or PATCH_DONE)
 
     def _result(self, outcomes: list[TargetOutcome], restored: set[int], resumed: bool, stopped: bool,
