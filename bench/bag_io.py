@@ -11,8 +11,9 @@ For each look (seed) a top-down sequence is simulated and its JPEG frames are wr
   with ``--out-bag`` (the cost of writing the results as a bag: a JPEG of each frame, detections, tracks,
   annotations, the field map).
 
-The sequences run at 25 Hz (whole nanoseconds between frames, so folder and bag give the same tracker file to
-the last digit). Speeds are frames per second, best of ``--repeats`` passes, and the ratio to the floor.
+The sequences run at the simulator's 30 Hz; the bag is stamped ``t0 + round(i · 1e9 / rate)`` ns, and a folder's
+frames are timed in whole nanoseconds the same way, so folder and bag give the same tracker file. Speeds are
+frames per second, best of ``--repeats`` passes, and the ratio to the floor.
 
     python bench/bag_io.py --seeds 0-2 --frames 300 --json bench/results/bag_io.json --markdown bench/results/bag_io.md
 """
@@ -34,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import emit, seeds_arg
 
-RATE_HZ = 25.0
+RATE_HZ = 30.0
 TOPIC = "/camera/image_raw"
 T0_NS = 1_700_000_000_000_000_000
 

@@ -276,7 +276,7 @@ SECTIONS: tuple[Section, ...] = (
         "ROS bags as sources and sinks",
         "python bench/bag_io.py --seeds 0-2 --frames 300 --json bench/results/bag_io.json "
         "--markdown bench/results/bag_io.md",
-        "Three simulated looks, 300 frames each at 25 Hz, written as a ROS 2 MCAP bag of the JPEG frames "
+        "Three simulated looks, 300 frames each at 30 Hz, written as a ROS 2 MCAP bag of the JPEG frames "
         "(`CompressedImage`) and a sqlite3 bag of raw `bgr8` `Image`s. Reading each through `open_source`, against "
         "decoding the same JPEG bytes from memory alone (the floor) in the same run; `rowsight track` from the "
         "folder, from the MCAP bag (its tracker file compared byte for byte) and with `--out-bag`. Best of 3 "

@@ -7,9 +7,10 @@ A short simulated top-down sequence is written into ROS 2 bags — MCAP storage 
 write byte-identical files; ``spray`` acts on the bag's camera and refuses a bag whose CameraInfo has no mounting;
 a missing topic is exit code 2 and one line.
 
-The sequence runs at 25 Hz: a bag's times are whole nanoseconds and its frames' ``t_s`` are exactly those, so the
-folder's ``index / rate`` matches them to the last bit only where ``1e9 / rate`` is whole (not at 30 Hz, where
-the bag's 33 333 333 ns steps are the true times of the frames and the folder's are the rounded ideal).
+The sequence runs at the simulator's default 30 Hz, whose 33 333 333.3 ns frame step is no whole number of
+nanoseconds: the bag is stamped ``t0 + round(i · 1e9 / rate)`` ns, and a folder's frames are timed in whole
+nanoseconds the same way (:func:`rowsight.core.frame.frame_time_s`), so both give the trackers the same
+``t_s`` to the last bit.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from rowsight.sim.topdown import TopDownSimulator, write_sequence
 from tests.io.bag_builders import T0_NS, BagBuilder
 
 FRAMES = 16
-RATE_HZ = 25.0
+RATE_HZ = 30.0
 TOPIC = "/camera/color/image_raw"
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rowsight.cli.sink_options import LIVE_DEFAULT_PORT, expand_live_flag
+from rowsight.cli.sink_options import LIVE_DEFAULT_PORT, expand_port_flags
 from rowsight.core.errors import InputError, RowsightError
 from rowsight.io.bags.types import typestore
 from rowsight.viz.live import DEFAULT_HOST, DEFAULT_PORT, TF_TOPIC, LiveView
@@ -133,7 +133,18 @@ def test_cli_live_without_foxglove_exits_2_with_one_line(monkeypatch: pytest.Mon
     (["track", "S"], ["track", "S"]),
 ])
 def test_live_takes_an_optional_port(args: list[str], expanded: list[str]) -> None:
-    assert expand_live_flag(args) == expanded
+    assert expand_port_flags(args) == expanded
+
+
+@pytest.mark.parametrize("args, expanded", [
+    (["spray", "S", "--console", "--live"], ["spray", "S", "--console", "8080", "--live", "8765"]),
+    (["spray", "S", "--console", "9100", "--out", "o"], ["spray", "S", "--console", "9100", "--out", "o"]),
+    (["console", "--port", "9000"], ["console", "--port", "9000"]),  # the command itself is no flag
+])
+def test_the_console_flag_takes_an_optional_port_too(args: list[str], expanded: list[str]) -> None:
+    from rowsight.cli.console import CONSOLE_DEFAULT_PORT, CONSOLE_FLAG
+
+    assert expand_port_flags(args, {"--live": LIVE_DEFAULT_PORT, CONSOLE_FLAG: CONSOLE_DEFAULT_PORT}) == expanded
 
 
 def test_field_map_sends_changed_plants_only() -> None:

@@ -1,4 +1,4 @@
-"""``rowsight console``: the operator console over a ledger (the ``console`` extra); ``--console PORT`` for
+"""``rowsight console``: the operator console over a ledger (the ``console`` extra); ``--console [PORT]`` for
 ``rowsight spray``: the console attached to the run."""
 
 from __future__ import annotations
@@ -15,9 +15,14 @@ if TYPE_CHECKING:
     from rowsight.console.attach import AttachedConsole
 
 
+#: The console's port (``rowsight console --port``), and that of ``rowsight spray --console`` given alone
+#: (``rowsight.cli.sink_options.expand_port_flags`` fills it in).
+CONSOLE_FLAG, CONSOLE_DEFAULT_PORT = "--console", 8080
+
+
 def console(
     ledger: Annotated[str, typer.Option("--ledger", help="Ledger URL (sqlite:///path.db or postgresql://…).")],
-    port: Annotated[int, typer.Option("--port", help="TCP port.")] = 8080,
+    port: Annotated[int, typer.Option("--port", help="TCP port.")] = CONSOLE_DEFAULT_PORT,
     host: Annotated[str, typer.Option("--host", help="Address to bind; loopback by default (another "
                                                      "address exposes the console to that network).")] = "127.0.0.1",
     token: Annotated[str | None, typer.Option(
@@ -60,10 +65,11 @@ def _shown(url: str) -> str:
     return redact(url)
 
 
-#: ``--console PORT`` on ``rowsight spray``: the console attached to the run (its live camera included).
+#: ``--console [PORT]`` on ``rowsight spray``: the console attached to the run (its live camera included).
 ConsoleOption = Annotated[int | None, typer.Option(
-    "--console", metavar="PORT", min=0, max=65535,
-    help="Also serve the operator console on http://127.0.0.1:PORT (0: any free port), attached to this run: "
+    CONSOLE_FLAG, metavar="[PORT]", min=0, max=65535,
+    help=f"Also serve the operator console on http://127.0.0.1:PORT (default {CONSOLE_DEFAULT_PORT}; 0: any free "
+         "port), attached to this run: "
          "its live camera with overlays, the ledger, the controls (the token is printed). Needs "
          "pip install \"rowsight[console]\".")]
 

@@ -15,14 +15,29 @@ from typing import Annotated
 import typer
 
 from rowsight.cli.calibrate import calibrate
-from rowsight.cli.console import ConsoleOption, attached_console, chain_sinks, console
+from rowsight.cli.console import (
+    CONSOLE_DEFAULT_PORT,
+    CONSOLE_FLAG,
+    ConsoleOption,
+    attached_console,
+    chain_sinks,
+    console,
+)
 from rowsight.cli.fertilize import eval_fertilize, fertilize
 from rowsight.cli.labels import labels_app
 from rowsight.cli.nav import eval_nav, eval_rows, eval_vo, navigate, rows, simulate_corridor, vo
 from rowsight.cli.options import BAG_SOURCE_HELP, DepthTopicOption, OdometryTopicOption, TopicOption, bag_topics
 from rowsight.cli.progress import progress_bar
 from rowsight.cli.report_option import ReportOption, command_line
-from rowsight.cli.sink_options import Live, OutBag, expand_live_flag, open_sinks, spray_sink
+from rowsight.cli.sink_options import (
+    LIVE_DEFAULT_PORT,
+    LIVE_FLAG,
+    Live,
+    OutBag,
+    expand_port_flags,
+    open_sinks,
+    spray_sink,
+)
 from rowsight.cli.train import train_app
 from rowsight.cli.weeding import eval_weeding, weed
 
@@ -513,7 +528,8 @@ def main(argv: list[str] | None = None) -> None:
     """Run the CLI; user errors → one line on stderr and exit code 2."""
     from rowsight.core.errors import RowsightError
 
-    args = expand_live_flag(sys.argv[1:] if argv is None else argv)
+    args = expand_port_flags(sys.argv[1:] if argv is None else argv,
+                             {LIVE_FLAG: LIVE_DEFAULT_PORT, CONSOLE_FLAG: CONSOLE_DEFAULT_PORT})
     debug = "--debug" in args
     try:
         app(args=args, prog_name="rowsight", standalone_mode=True)

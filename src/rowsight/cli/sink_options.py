@@ -2,7 +2,7 @@
 
 ``--live`` takes an optional port: ``--live`` alone serves on :data:`~rowsight.viz.live.DEFAULT_PORT` (8765),
 ``--live 9000`` on 9000, ``--live 0`` on any free port (printed). Typer has no options with an optional value,
-so :func:`expand_live_flag` (called by :func:`rowsight.cli.main.main`) gives a bare ``--live`` its default
+so :func:`expand_port_flags` (called by :func:`rowsight.cli.main.main`) gives a bare ``--live`` its default
 before parsing: a port is a number, so whatever follows ``--live`` that is not one is not its value.
 """
 
@@ -34,16 +34,17 @@ Live = Annotated[int | None, typer.Option(
          "pip install \"rowsight[live]\".")]
 
 
-def expand_live_flag(args: list[str]) -> list[str]:
-    """*args* with ``--live`` given its default port where no number follows it (``--live 0`` and
-    ``--live=9000`` are left as they are); nothing after ``--`` is touched."""
+def expand_port_flags(args: list[str], defaults: dict[str, int] | None = None) -> list[str]:
+    """*args* with each flag of *defaults* (default: ``--live``) given its default port where no number follows
+    it (``--live 0`` and ``--live=9000`` are left as they are); nothing after ``--`` is touched."""
+    defaults = {LIVE_FLAG: LIVE_DEFAULT_PORT} if defaults is None else defaults
     out: list[str] = []
     for k, arg in enumerate(args):
         out.append(arg)
         if arg == "--":
             return out + args[k + 1:]
-        if arg == LIVE_FLAG and not (k + 1 < len(args) and args[k + 1].isdigit()):
-            out.append(str(LIVE_DEFAULT_PORT))
+        if arg in defaults and not (k + 1 < len(args) and args[k + 1].isdigit()):
+            out.append(str(defaults[arg]))
     return out
 
 

@@ -60,3 +60,18 @@ class Frame:
     def size(self) -> tuple[int, int]:
         """``(width_px, height_px)``."""
         return (self.image.shape[1], self.image.shape[0])
+
+
+def frame_time_s(index: int, frame_rate_hz: float) -> float:
+    """The time stamp of frame *index* (0-based) of a source with a fixed rate, seconds since its first frame.
+
+    Times are whole nanoseconds, as a ROS bag's are: ``round(index · 1e9 / rate) / 1e9``. So a folder of
+    frames and a bag of the same frames stamped at that rate (``t0 + round(index · 1e9 / rate)`` ns) give the
+    same ``t_s`` to the last bit, at any rate (30 Hz included, whose 33 333 333.3 ns step is no whole number), and
+    a tracker fed either gives the same result.
+
+    Args:
+        index: 0-based frame index.
+        frame_rate_hz: Frames per second (> 0).
+    """
+    return round(index * 1e9 / frame_rate_hz) / 1e9

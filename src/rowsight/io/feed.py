@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
-from rowsight.core.frame import Frame, Odometry
+from rowsight.core.frame import Frame, Odometry, frame_time_s
 from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ
 from rowsight.io.background import background
 from rowsight.io.bags import is_bag
@@ -236,7 +236,7 @@ class FrameFeed:
         for f in range(start, self.total_frames + 1):
             odo = self.odometry.at_frame(f - 1) if self.odometry is not None else None
             t = self.odometry.t_at_frame(f - 1) if self.odometry is not None else None
-            yield FeedItem(f, t if t is not None else (f - 1) / self.frame_rate_hz, None,
+            yield FeedItem(f, t if t is not None else frame_time_s(f - 1, self.frame_rate_hz), None,
                            self._file_detections(f), odo)
 
     def _file_detections(self, f: int) -> Detections:

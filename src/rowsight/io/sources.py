@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.errors import InputError
-from rowsight.core.frame import Frame
+from rowsight.core.frame import Frame, frame_time_s
 from rowsight.core.rig import DEFAULT_FRAME_RATE_HZ as DEFAULT_FRAME_RATE_HZ  # re-exported for the sources
 from rowsight.io.odometry import OdometryTrack, read_odometry_csv
 
@@ -116,7 +116,8 @@ class FrameSource(ABC):
         path: The file or folder the frames come from.
         num_frames: Number of frames announced (video container count, number of image files), or
             ``None`` when unknown. Frames actually yielded are in ``stats.frames``.
-        frame_rate_hz: Rate used for time stamps: ``t_s = index / frame_rate_hz``.
+        frame_rate_hz: Rate used for time stamps: ``t_s = index / frame_rate_hz`` in whole nanoseconds
+            (:func:`rowsight.core.frame.frame_time_s`).
         image_size: ``(width_px, height_px)`` once known (videos: when opened; folders: after the first
             decoded image; MOT: ``seqinfo.ini``'s size until then).
         seqinfo: The parsed ``seqinfo.ini`` of a MOT sequence, else ``None``.
@@ -213,7 +214,7 @@ class FrameSource(ABC):
                 continue
             odo = self.odometry.at_frame(raw.index) if self.odometry is not None else None
             stats.frames += 1
-            t_s = raw.t_s if raw.t_s is not None else raw.index / self.frame_rate_hz
+            t_s = raw.t_s if raw.t_s is not None else frame_time_s(raw.index, self.frame_rate_hz)
             yield Frame(raw.image, raw.index, t_s, odometry=odo, name=raw.name), raw.depth
         if any(n > MAX_WARNINGS_PER_REASON for n in warned.values()):
             log.warning("%s: yielded %d frame(s), skipped %d undecodable and %d of another size",
