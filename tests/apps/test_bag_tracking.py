@@ -123,7 +123,7 @@ def test_spray_acts_on_a_bags_camera_and_refuses_one_without_its_mounting(seq: P
     bare = _bag(seq, tmp_path / "bare", "mcap", tf=False)
     assert cli("spray", bare, "--ledger", f"sqlite:///{tmp_path / 'l2.db'}", "--out", tmp_path / "o2") == 2
     err = capsys.readouterr().err
-    assert "no chain from base_footprint or base_link" in err  # the warning says why the bag gave no camera
+    assert "no chain from base_footprint" in err  # the warning says why the bag gave no camera
     last = err.strip().splitlines()[-1]
     assert last.startswith("error: ") and "never acts on guessed geometry" in last
 

@@ -212,7 +212,7 @@ def test_without_tf_static_the_bag_gives_intrinsics_only_and_find_camera_says_so
     assert found is not None and found.camera is None and found.intrinsics.fx_px == 500.0
     told: list[str] = []
     assert find_camera(bag, None, warn=told.append) == (None, None)
-    assert "no chain from base_footprint or base_link to camera_optical_frame" in told[0]
+    assert "no chain from base_footprint to camera_optical_frame" in told[0]
     cam, where = find_camera(_camera_bag(tmp_path, name="with_tf"), None)
     assert isinstance(cam, Camera) and where is not None
 
@@ -290,3 +290,12 @@ class _NoDetector:
         from rowsight.core.detections import Detections
 
         return Detections.empty()
+
+
+def test_a_chain_from_base_link_alone_gives_no_camera_and_says_why(tmp_path):
+    b = _images(2)
+    b.camera_info("/cam/camera_info", T0_NS, K, (8, 6))
+    b.tf_static(T0_NS, [("base_link", "camera_optical_frame", CAM.T_robot_camera.matrix())])
+    found = bag_camera(_write(b, tmp_path, "mcap", "body"))
+    assert found is not None and found.camera is None and found.robot_frame is None
+    assert "only from base_link, whose height above the ground REP-105 leaves open" in found.note

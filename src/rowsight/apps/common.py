@@ -100,8 +100,7 @@ def find_camera(source: Path, camera: str | Path | None, *, min_depression_deg: 
         if found is not None and found.camera is not None:
             return found.camera, source
         if found is not None:
-            warn(f"{source}: {found.topic} gives the intrinsics, but /tf_static has no chain from base_footprint "
-                 f"or base_link to {found.frame_id or 'its (empty) frame_id'}: no T_robot_camera, so no camera "
+            warn(f"{source}: {found.topic} gives the intrinsics, but {found.note}: no T_robot_camera, so no camera "
                  "from the bag")
     folder = source if source.is_dir() else source.parent
     for name in CALIBRATION_FILES:

@@ -7,8 +7,10 @@ them. Its first message gives the intrinsics: ``K``, the distortion ``D`` (``plu
 ``rational_polynomial``, OpenCV's pinhole model; others are refused), ``width`` and ``height``.
 
 CameraInfo has no extrinsic. ``T_robot_camera`` comes from ``/tf_static`` (``tf2_msgs/msg/TFMessage``) when
-it holds a chain of transforms from ``base_footprint`` — REP-105's frame on the ground under the robot,
-preferred — or else from ``base_link`` (taken as lying on the ground) to the CameraInfo's ``header.frame_id``.
+it holds a chain of transforms from ``base_footprint`` — REP-105's frame on the ground under the robot, which
+rowsight's robot frame is — to the CameraInfo's ``header.frame_id``. A chain from ``base_link`` alone is not
+enough: REP-105 puts ``base_link`` anywhere on the robot's body, so its height above the ground (and with it
+every metric distance on the ground) would be a guess; it is reported (:attr:`BagCamera.note`), not used.
 That frame is, by ``sensor_msgs``' definition, the camera's **optical** frame (x right, y down, z along the
 view): exactly rowsight's camera frame (OpenCV's), so the chain's transform *is* ``T_robot_camera``; a frame
 whose name does not say ``optical`` is warned about (a body frame, x forward, would put the camera sideways).
@@ -43,8 +45,10 @@ from rowsight.io.bags.source import BagTopics, choose_image_topic
 
 log = logging.getLogger(__name__)
 
-#: Robot frames a camera chain may start from, in order of preference (the first on the ground).
-ROBOT_FRAMES: tuple[str, ...] = ("base_footprint", "base_link")
+#: Robot frames a camera chain may start from: frames on the ground under the robot (REP-105).
+ROBOT_FRAMES: tuple[str, ...] = ("base_footprint",)
+#: Robot frames that are no ground frame: a chain from one of them is reported, never used.
+BODY_FRAMES: tuple[str, ...] = ("base_link",)
 #: Distortion models of OpenCV's pinhole model.
 DISTORTION_MODELS: tuple[str, ...] = ("plumb_bob", "rational_polynomial")
 
@@ -58,7 +62,8 @@ class BagCamera:
         camera: With ``T_robot_camera`` from ``/tf_static``, or ``None`` (intrinsics only).
         topic: The CameraInfo topic.
         frame_id: The CameraInfo's optical frame.
-        robot_frame: The frame the chain starts from (``base_footprint`` or ``base_link``), or ``None``.
+        robot_frame: The frame the chain starts from (``base_footprint``), or ``None``.
+        note: Why there is no camera when there is none (for the user's warning).
     """
 
     intrinsics: CameraIntrinsics
@@ -66,6 +71,7 @@ class BagCamera:
     topic: str
     frame_id: str
     robot_frame: str | None
+    note: str = ""
 
 
 def _field(msg: Any, name: str) -> Any:
@@ -209,8 +215,13 @@ def bag_camera(path: str | Path, topics: BagTopics | None = None, *, min_depress
             raise CalibrationError(f"{where} + /tf_static {robot} → {frame_id}", f"T_robot_camera: {exc.expected}",
                                    exc.got) from None
         return BagCamera(intr, cam, info.name, frame_id, robot)
-    return BagCamera(intr, None, info.name, frame_id, None)
+    to = frame_id or "its (empty) frame_id"
+    body = [b for b in BODY_FRAMES if frame_id and chain(edges, b, frame_id) is not None]
+    note = (f"/tf_static has no chain from {' or '.join(ROBOT_FRAMES)} to {to}"
+            + (f" (only from {body[0]}, whose height above the ground REP-105 leaves open: add the "
+               f"{ROBOT_FRAMES[0]} → {body[0]} transform, or pass --camera)" if body else ""))
+    return BagCamera(intr, None, info.name, frame_id, None, note)
 
 
-__all__ = ["DISTORTION_MODELS", "ROBOT_FRAMES", "BagCamera", "bag_camera", "chain", "choose_camera_info_topic",
-           "intrinsics_from_camera_info", "static_transforms"]
+__all__ = ["BODY_FRAMES", "DISTORTION_MODELS", "ROBOT_FRAMES", "BagCamera", "bag_camera", "chain",
+           "choose_camera_info_topic", "intrinsics_from_camera_info", "static_transforms"]
