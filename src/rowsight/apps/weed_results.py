@@ -20,7 +20,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rowsight.io.overlay import FrameResults, GantryState, Overlay, t_ns_of
+from rowsight.io.overlay import GREEN, RED, YELLOW, FrameResults, GantryState, Overlay, rgba, t_ns_of
+from rowsight.io.weeding_run import keep_out_top_m
 
 if TYPE_CHECKING:
     from rowsight.act.weeding import CycleResult
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
     from rowsight.io.weeding_scene import WeedingScene
 
 #: Plan overlay colours, RGBA (as ``overlay.png``: crops red, weeds green, excluded weeds yellow).
-CROP_RGBA, WEED_RGBA, EXCLUDED_RGBA = (0.9, 0.15, 0.15, 1.0), (0.24, 0.86, 0.24, 1.0), (1.0, 0.86, 0.0, 1.0)
+CROP_RGBA, WEED_RGBA, EXCLUDED_RGBA = rgba(RED), rgba(GREEN), rgba(YELLOW)
 #: A crop keep-out's outline, RGBA.
 KEEP_OUT_RGBA = (1.0, 0.4, 0.4, 0.8)
 #: Time between gantry states between the cycle's events, seconds of its clock.
@@ -52,9 +53,7 @@ def plan_overlay(camera: Camera, plants: Plants, doc: Mapping[str, Any]) -> Over
     labels = [f"{'crop' if crop else 'weed'} #{int(pid)}" for pid, crop in zip(plants.ids, plants.is_crop, strict=True)]
     boxes = [np.asarray(plants.detections.xyxy, dtype=np.float64).reshape(-1, 4)]
     for k in doc.get("keep_out", []):
-        x1, y1, x2, y2 = (float(v) for v in k["box_xy_m"])
-        z = float(k["z_max_m"])
-        uv = camera.project(np.array([[x1, y1, z], [x2, y1, z], [x2, y2, z], [x1, y2, z]]))
+        uv = camera.project(keep_out_top_m(k))
         if np.all(np.isfinite(uv)):
             boxes.append(np.concatenate([uv.min(axis=0), uv.max(axis=0)]).reshape(1, 4))
             rgba.append(KEEP_OUT_RGBA)

@@ -108,14 +108,21 @@ def _decode(path: Path) -> NDArray[np.uint8] | str:
         return "no such file"
     except OSError as exc:
         return exc.strerror or str(exc)
+    return decode_bytes(buf)
+
+
+def decode_bytes(buf: NDArray[np.uint8], *, empty: str = "an empty file", what: str = "data"
+                 ) -> NDArray[np.uint8] | str:
+    """An encoded image's bytes (JPEG, PNG, …; ``(N,)`` uint8) → ``(H, W, 3)`` uint8 BGR, or the reason they do not
+    decode (a short phrase for messages: *empty* for no bytes, else ``"undecodable <what> (N bytes)"``)."""
     if buf.size == 0:
-        return "an empty file"
+        return empty
     try:
         img = cv2.imdecode(buf, cv2.IMREAD_COLOR)
     except cv2.error:
         img = None
     if img is None or img.size == 0:
-        return f"undecodable data ({buf.size} bytes)"
+        return f"undecodable {what} ({buf.size} bytes)"
     return as_bgr8(img)
 
 

@@ -24,14 +24,26 @@ from rowsight.core.rows import CropRows, RowEstimate
 from rowsight.core.tracks import Tracks
 from rowsight.core.transforms import Pose2D
 
+#: The named colours of every overlay, BGR uint8 (the one home of the palette: :mod:`rowsight.viz.draw` draws
+#: with them, the sinks send them as RGBA through :func:`rgba`).
+GREEN, RED, YELLOW, CYAN = (60, 220, 60), (40, 40, 230), (0, 220, 255), (230, 200, 40)
+WHITE, BLACK = (255, 255, 255), (0, 0, 0)
+
+
+def rgba(bgr: tuple[int, int, int], alpha: float = 1.0) -> tuple[float, float, float, float]:
+    """A BGR uint8 colour of the palette as RGBA floats in ``[0, 1]``."""
+    b, g, r = bgr
+    return (r / 255, g / 255, b / 255, float(alpha))
+
+
 #: A detection's box colour (green), RGBA.
-DETECTION_RGBA = (60 / 255, 220 / 255, 60 / 255, 1.0)
+DETECTION_RGBA = rgba(GREEN)
 #: A treated plant's dot: diameter, pixels, and colour (cyan).
-DOT_DIAMETER_PX, TREATED_RGBA = 14.0, (0.16, 0.78, 0.9, 1.0)
+DOT_DIAMETER_PX, TREATED_RGBA = 14.0, rgba(CYAN)
 #: Plant status in the field map: code → name.
 STATUS_NAMES = {0: "seen", 1: "claimed", 2: "treated"}
 #: Status code → RGBA (seen: white, claimed: yellow, treated: cyan).
-STATUS_RGBA = {0: (0.9, 0.9, 0.9, 0.9), 1: (1.0, 0.86, 0.0, 1.0), 2: TREATED_RGBA}
+STATUS_RGBA = {0: (0.9, 0.9, 0.9, 0.9), 1: rgba(YELLOW), 2: TREATED_RGBA}
 #: Nozzle state → RGBA (closed: grey, open: cyan).
 NOZZLE_RGBA = {False: (0.3, 0.3, 0.3, 0.6), True: TREATED_RGBA}
 #: Box outline thickness of a matched and a predicted box, pixels.
@@ -39,7 +51,7 @@ BOX_THICKNESS_PX, PREDICTED_THICKNESS_PX = 2.0, 1.0
 #: Labels: font height, pixels, and background.
 LABEL_FONT_PX, LABEL_BACKGROUND_RGBA = 14.0, (0.0, 0.0, 0.0, 0.6)
 #: Crop rows: colour (yellow) and thickness, pixels.
-ROW_RGBA, ROW_THICKNESS_PX = (1.0, 0.86, 0.0, 1.0), 3.0
+ROW_RGBA, ROW_THICKNESS_PX = rgba(YELLOW), 3.0
 #: JPEG quality of images sent to sinks.
 JPEG_QUALITY = 85
 #: Plant radius drawn when the tracker reports none, metres.
@@ -253,8 +265,8 @@ def nozzle_states(geometry: dict[int, tuple[float, float, float, float]], open_n
 #: A weeding target's state → RGBA (pending: grey, done: cyan, skipped: white, failed or safe stop: red);
 #: a target being worked on (approach … drop) is :data:`WORKING_RGBA` (yellow).
 TARGET_STATE_RGBA = {"pending": (0.5, 0.5, 0.5, 0.8), "done": TREATED_RGBA, "skipped": (0.9, 0.9, 0.9, 0.9),
-                     "failed": (0.9, 0.15, 0.15, 1.0), "safe_stop": (0.9, 0.15, 0.15, 1.0)}
-WORKING_RGBA = (1.0, 0.86, 0.0, 1.0)
+                     "failed": rgba(RED), "safe_stop": rgba(RED)}
+WORKING_RGBA = rgba(YELLOW)
 #: The gripper's colour by state (open: grey, closed: cyan), and the tool's and a target's sphere, metres.
 GRIPPER_RGBA = {False: (0.6, 0.6, 0.6, 1.0), True: TREATED_RGBA}
 TOOL_DIAMETER_M, TARGET_DIAMETER_M = 0.03, 0.02

@@ -172,6 +172,14 @@ def read_weeding_run(run_dir: str | Path) -> WeedingRunRecord:
                             message)
 
 
+def keep_out_top_m(keep_out: Mapping[str, Any]) -> NDArray[np.float64]:
+    """The top face of one ``plan.json`` keep-out (``box_xy_m`` at ``z_max_m``): ``(4, 3)`` corners in the
+    gantry frame, metres, in order around the face (for drawing it through the top camera)."""
+    x1, y1, x2, y2 = (float(v) for v in keep_out["box_xy_m"])
+    z = float(keep_out["z_max_m"])
+    return np.array([[x1, y1, z], [x2, y1, z], [x2, y2, z], [x1, y2, z]])
+
+
 def write_plan(run_dir: str | Path, plan: Mapping[str, Any]) -> Path:
     """Write ``plan.json`` (atomically) with its format and version stamped in."""
     path = Path(run_dir) / PLAN_FILE

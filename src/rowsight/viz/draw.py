@@ -8,14 +8,15 @@ from numpy.typing import NDArray
 
 from rowsight.core.detections import Detections
 from rowsight.core.tracks import Tracks
-from rowsight.io.overlay import id_rgb
 
-GREEN = (60, 220, 60)
-RED = (40, 40, 230)
-YELLOW = (0, 220, 255)
-WHITE = (255, 255, 255)
-BLACK = (0, 0, 0)
-CYAN = (230, 200, 40)
+# The palette's one home is rowsight.io.overlay (the bag and live-view sinks use it too); re-exported here.
+from rowsight.io.overlay import BLACK as BLACK
+from rowsight.io.overlay import CYAN as CYAN
+from rowsight.io.overlay import GREEN as GREEN
+from rowsight.io.overlay import RED as RED
+from rowsight.io.overlay import WHITE as WHITE
+from rowsight.io.overlay import YELLOW as YELLOW
+from rowsight.io.overlay import id_rgb
 
 
 def id_color(track_id: int) -> tuple[int, int, int]:

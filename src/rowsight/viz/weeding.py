@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.camera import Camera
 from rowsight.core.plants import Plants
+from rowsight.io.weeding_run import keep_out_top_m
 from rowsight.viz.draw import BLACK, CYAN, GREEN, RED, WHITE, YELLOW, draw_hud, put_label
 
 
@@ -25,10 +26,7 @@ def _px(camera: Camera, xyz: Sequence[float]) -> tuple[int, int] | None:
 
 
 def _keep_out(img: NDArray[np.uint8], camera: Camera, box: Mapping[str, Any]) -> None:
-    x1, y1, x2, y2 = (float(v) for v in box["box_xy_m"])
-    z = float(box["z_max_m"])
-    corners = np.array([[x1, y1, z], [x2, y1, z], [x2, y2, z], [x1, y2, z]])
-    uv = camera.project(corners)
+    uv = camera.project(keep_out_top_m(box))
     if np.all(np.isfinite(uv)):
         cv2.polylines(img, [np.round(uv).astype(np.int32).reshape(-1, 1, 2)], True, RED, 1, cv2.LINE_AA)
 

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.errors import InputError
 from rowsight.io.bags import BAG_SUFFIXES, is_bag
+from rowsight.io.images import decode_bytes
 
 if TYPE_CHECKING:
     from rosbags.highlevel import AnyReader
@@ -184,16 +185,8 @@ def _raw_pixels(msg: Any, dtype: type, channels: int) -> NDArray[Any] | str:
 def decode_image(msg: Any, msgtype: str) -> NDArray[np.uint8] | str:
     """An ``Image`` or ``CompressedImage`` message → ``(H, W, 3)`` uint8 BGR, or the reason it cannot be."""
     if msgtype == COMPRESSED_TYPE:
-        buf = np.asarray(msg.data, dtype=np.uint8).reshape(-1)
-        if buf.size == 0:
-            return "an empty CompressedImage"
-        try:
-            img = cv2.imdecode(buf, cv2.IMREAD_COLOR)
-        except cv2.error:
-            img = None
-        if img is None or img.size == 0:
-            return f"undecodable {msg.format or 'compressed'} data ({buf.size} bytes)"
-        return np.ascontiguousarray(img)
+        return decode_bytes(np.asarray(msg.data, dtype=np.uint8).reshape(-1), empty="an empty CompressedImage",
+                            what=f"{msg.format or 'compressed'} data")
     enc = str(msg.encoding)
     if enc in DEPTH_ENCODINGS:
         return f"a depth encoding {enc!r} on the image topic (give it as --depth-topic)"
