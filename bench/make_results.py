@@ -233,10 +233,12 @@ SECTIONS: tuple[Section, ...] = (
     ),
     Section(
         "Leaf obstruction in simulated corridors",
-        "OMP_NUM_THREADS=1 python bench/sim_obstruction.py --seeds 0-29 --json bench/results/sim_obstruction.json "
+        "OMP_NUM_THREADS=1 python bench/sim_obstruction.py --seeds 0-29 "
+        "--models leaf_rf.onnx=src/rowsight/models/leaf_rf.onnx --json bench/results/sim_obstruction.json "
         "--markdown bench/results/sim_obstruction.md",
-        "Per-pixel leaf / ground / sky accuracy of the superpixel forests against the rendered labels, and the "
-        "clear / leaf / blocked call, on report seeds (models trained on seeds 200–259, compared on 100–119).",
+        "Per-pixel leaf / ground / sky accuracy of the segmentation network and the superpixel forests (the "
+        "navigator's default) against the rendered labels, and the clear / leaf / blocked call, on report seeds "
+        "(models trained on seeds 200–259 and 300–379, thresholds chosen on 100–119).",
         "sim_obstruction.md",
     ),
     Section(

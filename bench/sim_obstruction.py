@@ -1,8 +1,12 @@
 """Leaf obstruction (paper 003 § 3.3) on rendered under-canopy corridors: per-pixel leaf / ground / sky accuracy,
 the clear / leaf / blocked decision, and the frame rate on one core.
 
-For each report seed (default 0-29: looks the shipped model never saw; it was trained on 200-259, its settings
-tuned on 100-119) the frames of :class:`rowsight.train.leaf.FrameRecipe` are rendered by the corridor simulator
+The detectors: the shipped ``segnet`` (a per-pixel segmentation network, trained on seeds 200-259 and the
+obstacle seeds 300-379), the shipped superpixel ``forest`` this install runs (the navigator's default; Fast-SLIC
+where installed, else scikit-image), and any models given with ``--models`` (forests) or ``--seg-models`` (networks).
+
+For each report seed (default 0-29: looks the shipped models never saw; their settings were tuned on 100-119)
+the frames of :class:`rowsight.train.leaf.FrameRecipe` are rendered by the corridor simulator
 (cached as PNG under ``--cache``): random poses along the corridor, poses 0.8-1.8 m before the blocking obstacle
 (half the seeds have one: a crate or a stalk lodged across the corridor) and a short drive past leaves hanging
 into the corridor (half the seeds are grown with many, so a leaf sometimes covers the lens). Each frame is
@@ -38,9 +42,16 @@ from typing import Any
 import cv2
 import numpy as np
 
-from rowsight.nav.obstruction import LeafObstructionConfig, LeafObstructionDetector, corridor_roi, decide
-from rowsight.nav.obstruction_model import CLASSES, PAPER_CLASS, shipped_model
-from rowsight.train.leaf import SIM_LABEL_CLASS, FrameRecipe, corridor_frames
+from rowsight.nav.obstruction import (
+    LeafObstructionConfig,
+    LeafObstructionDetector,
+    PixelObstructionDetector,
+    corridor_roi,
+    decide,
+)
+from rowsight.nav.obstruction_model import CLASSES, PAPER_CLASS, SIM_LABEL_CLASS, shipped_model
+from rowsight.nav.obstruction_seg import SegObstructionDetector, shipped_seg_model
+from rowsight.train.leaf import FrameRecipe, corridor_frames
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -60,7 +71,7 @@ def _one_core() -> None:
     cv2.setNumThreads(1)
 
 
-def score_frame(det: LeafObstructionDetector, png: bytes, labels: np.ndarray, camera: Any) -> dict[str, Any]:
+def score_frame(det: PixelObstructionDetector, png: bytes, labels: np.ndarray, camera: Any) -> dict[str, Any]:
     t0, c0 = time.perf_counter(), time.process_time()
     image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
     t1, c1 = time.perf_counter(), time.process_time()
@@ -85,7 +96,7 @@ def score_frame(det: LeafObstructionDetector, png: bytes, labels: np.ndarray, ca
             "decode_cpu_ms": 1000 * (c1 - c0), "detect_cpu_ms": 1000 * (c2 - c1)}
 
 
-def one_model(name: str, det: LeafObstructionDetector, frames: list[tuple[int, str, bytes, np.ndarray, Any]]
+def one_model(name: str, det: PixelObstructionDetector, frames: list[tuple[int, str, bytes, np.ndarray, Any]]
               ) -> dict[str, Any]:
     rows: dict[int, dict[str, Any]] = {}
     frame_rows = []
@@ -107,9 +118,11 @@ def one_model(name: str, det: LeafObstructionDetector, frames: list[tuple[int, s
     decode_cpu = statistics.median(f["decode_cpu_ms"] for f in frame_rows)
     obst = sum(f["obstacle_px"] for f in frame_rows)
     return {
-        "model": name, "path": str(det.classifier.path), "trained_with": det.classifier.info.trained_with,
-        "bytes": det.classifier.path.stat().st_size,
-        "train_seeds": det.classifier.info.provenance.get("data", {}).get("seeds"),
+        "model": name, "path": str(det.model_path), "trained_with": det.provenance.get("trained_with"),
+        "bytes": det.model_path.stat().st_size,
+        "train_seeds": " + ".join(str(v) for v in (det.provenance.get("data", {}).get("seeds",
+                                                                                 det.provenance.get("seeds")),
+                                                    det.provenance.get("obstacle_seeds")) if v),
         "per_seed": per_seed, "frames": frame_rows,
         "summary": {
             "accuracy_worst": min(accs), "accuracy_median": statistics.median(accs),
@@ -132,16 +145,15 @@ def markdown(results: list[dict[str, Any]], command: str, seeds: list[int]) -> s
     lines = ["# Leaf obstruction on rendered corridors (report seeds, looks never trained on)", "", f"`{command}`", "",
              f"Report seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} looks); per-pixel accuracy in the paper's classes "
              "(leaf / ground / sky), decisions against the same rule on the rendered labels, one core.", "",
-             "| model | train seeds | superpixels | work px | trees x depth | MB | worst seed | median | mean | "
+             "| model | train seeds | method | MB | worst seed | median | mean | "
              "sd | range | pooled | weeds as ground | fps CPU (wall) | ms CPU: classify / decode | floors |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
-        s, tw = r["summary"], r["trained_with"]
-        forest = r.get("forest", "")
+        s = r["summary"]
         ok = s["accuracy_worst"] >= FLOOR_ACC and s["fps"] >= FLOOR_FPS
         lines.append(
-            f"| {r['model']} | {r['train_seeds']} | {tw.get('n_segments')} {tw.get('superpixel_backend')} | "
-            f"{tw.get('work_width_px') or 'full'} | {forest} | {r['bytes'] / 1e6:.2f} | {s['accuracy_worst']:.3f} | "
+            f"| {r['model']} | {r['train_seeds']} | {r['method']} | {r['bytes'] / 1e6:.2f} | "
+            f"{s['accuracy_worst']:.3f} | "
             f"{s['accuracy_median']:.3f} | {s['accuracy_mean']:.3f} | {s['accuracy_sd']:.3f} | "
             f"{s['accuracy_best'] - s['accuracy_worst']:.3f} | {s['accuracy_pooled']:.3f} | "
             f"{s['acc_weed_ground_pooled']:.3f} | {s['fps']:.1f} ({s['fps_wall']:.1f}) | "
@@ -174,29 +186,44 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=seeds_arg, default=seeds_arg("0-29"))
     ap.add_argument("--models", nargs="*", default=[], metavar="NAME=PATH",
-                    help="Models to compare (default: the shipped leaf_rf.onnx).")
+                    help="Superpixel forests to compare beside the shipped detectors.")
+    ap.add_argument("--seg-models", nargs="*", default=[], metavar="NAME=PATH",
+                    help="Segmentation networks to compare beside the shipped detectors.")
     ap.add_argument("--cache", type=Path, default=Path("/tmp/leafcache"), help="Rendered-frame cache folder.")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
     args = ap.parse_args()
-    shipped = shipped_model()
-    models: list[tuple[str, Path | None]] = [(f"shipped default ({shipped.name})", None)] if shipped else []
-    models += [(m.split("=", 1)[0], Path(m.split("=", 1)[1])) for m in args.models]
+    models: list[tuple[str, str, Path | None]] = []
+    if shipped_seg_model():
+        models.append((f"segnet ({shipped_seg_model().name})", "segnet", None))  # type: ignore[union-attr]
+    if shipped_model():
+        models.append((f"shipped forest ({shipped_model().name})", "forest", None))  # type: ignore[union-attr]
+    models += [(m.split("=", 1)[0], "forest", Path(m.split("=", 1)[1])) for m in args.models]
+    models += [(m.split("=", 1)[0], "segnet", Path(m.split("=", 1)[1])) for m in args.seg_models]
     frames = []
     for f in corridor_frames(args.seeds, FrameRecipe(), args.cache):
         _, png = cv2.imencode(".png", f.image_bgr)
         frames.append((f.seed, f.kind, png.tobytes(), f.labels, f.camera))
     _one_core()
     results = []
-    for name, path in models:
-        det = LeafObstructionDetector(path)  # runs with the segmentation the model was trained on
+    for name, kind, path in models:
+        det: PixelObstructionDetector
+        if kind == "segnet":
+            det = SegObstructionDetector(path)
+            info = det.segmenter.info
+            method = (f"segnet {info.get('parameters', '?')} params, {det.segmenter.input_width_px} px in, "
+                      f"upsample {det.config.upsample}")
+        else:
+            det = LeafObstructionDetector(path)  # runs with the segmentation the model was trained on
+            conf, sp = det.provenance.get("config", {}), det.segmentation
+            method = (f"forest {conf.get('trees')} x {conf.get('depth')}, {sp.n_segments} {sp.superpixel_backend} "
+                      f"superpixels at {sp.work_width_px or 'full'} px")
         res = one_model(name, det, frames)
-        prov = det.classifier.info.provenance.get("config", {})
-        res["forest"] = f"{prov.get('trees')} x {prov.get('depth')}"
+        res["kind"], res["method"] = kind, method
         results.append(res)
         s = res["summary"]
-        print(f"{name}: worst {s['accuracy_worst']:.3f} median {s['accuracy_median']:.3f} fps {s['fps']:.1f} "
-              f"decisions {s['decision_accuracy']}", flush=True)
+        print(f"{name}: worst {s['accuracy_worst']:.3f} pooled {s['accuracy_pooled']:.3f} fps {s['fps']:.1f} "
+              f"decisions {s['decision_accuracy']} obstacle recall {s['obstacle_pixel_recall']}", flush=True)
     command = "OMP_NUM_THREADS=1 python bench/sim_obstruction.py " + " ".join(sys.argv[1:])
     emit(markdown(results, command, args.seeds), args.markdown, args.json,
          {"command": command, "seeds": args.seeds, "results": results})

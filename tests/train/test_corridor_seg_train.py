@@ -76,3 +76,28 @@ def test_tiny_training_run_writes_a_usable_model(tmp_path) -> None:
     assert det.segmenter == "cnn"
     res = det.detect_detailed(np.full((480, 640, 3), 100, np.uint8), None)
     assert res.segmentation is not None and res.segmentation.labels.shape == (120, 160)
+
+
+def test_tiny_obstruction_training_adds_obstacle_frames_and_runs_as_segnet(tmp_path) -> None:
+    from rowsight.nav.obstruction_seg import SegObstructionDetector
+    from rowsight.train.corridor_seg import OBSTACLE_RECIPE, obstruction_frames
+    from rowsight.train.leaf import FrameRecipe
+
+    small = FrameRecipe(random_frames=1, obstacle_frames=1, scan_frames=1, obstacle_share=1.0)
+    pairs = obstruction_frames([401], tmp_path / "cache", small)
+    assert len(pairs) == 3 and all(a.is_file() and b.is_file() for a, b in pairs)
+    assert obstruction_frames([401], tmp_path / "cache", small) == pairs  # cached, not rendered again
+    import cv2
+
+    assert cv2.imread(str(pairs[0][0])).shape[:2] == INPUT_SIZE[::-1]  # the network's input size
+    assert (cv2.imread(str(pairs[1][1]), cv2.IMREAD_UNCHANGED) == CLASSES.index("obstacle")).any()
+    assert OBSTACLE_RECIPE.obstacle_share == 1.0 and OBSTACLE_RECIPE.obstacle_frames > 0
+    out = tmp_path / "obs.onnx"
+    r = train_corridor_seg(out, seeds=range(300, 301), epochs=1, frames_per_seed=1, batch=2, width=4,
+                           cache=tmp_path / "cache", obstacle_seeds=[402], obstacle_weight=3.0, command="test")
+    assert r["ok"] and r["frames"] == 1 + OBSTACLE_RECIPE.random_frames + OBSTACLE_RECIPE.obstacle_frames
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["obstacle_seeds"] == "402-402" and meta["obstacle_weight"] == 3.0 and meta["command"] == "test"
+    det = SegObstructionDetector(out, upsample=1)
+    res = det.detect(np.full((480, 640, 3), 100, np.uint8))
+    assert res.class_map.shape == (120, 160) and res.decision in ("clear", "leaf", "blocked")

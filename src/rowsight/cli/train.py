@@ -118,11 +118,24 @@ def corridor_seg(
         "/tmp/rowsight_corridor_seg"),
     threads: Annotated[int, typer.Option(help="PyTorch CPU threads.")] = 1,
     seed: Annotated[int, typer.Option(help="Seed of initialisation, order and augmentation.")] = 0,
+    width: Annotated[int, typer.Option(help="Channels of the network's first stage (wider: more accurate, slower: "
+                                            "about width²).")] = 12,
+    obstruction_frames: Annotated[bool, typer.Option(
+        "--obstruction-frames", help="Also train on the leaf-obstruction frames of the same seeds (poses before "
+                                     "obstacles, leaves over the lens): the obstruction detector's model.")] = False,
+    obstacle_weight: Annotated[float, typer.Option(help="Loss weight of the obstacle class.")] = 1.0,
+    obstacle_seeds: Annotated[str | None, typer.Option(help="More seeds, each with an obstacle, whose frames "
+                                                            "before it are added (e.g. 300-379).")] = None,
+    leaf_cache: Annotated[Path | None, typer.Option(help="The leaf trainer's frame cache to reuse for "
+                                                          "--obstruction-frames.")] = None,
 ) -> None:
     """Train the under-canopy segmenter (sky, soil, stalk, leaf, weed, obstacle) on simulated corridors; write ONNX.
 
-    The shipped model: rowsight train corridor-seg --out src/rowsight/models/corridor_seg.onnx (about 10 min of
-    training on one core after the frames are rendered).
+    The shipped models: rowsight train corridor-seg --out src/rowsight/models/corridor_seg.onnx (the row
+    detector's; about 10 min of training on one core after the frames are rendered), and rowsight train
+    corridor-seg --out src/rowsight/models/obstruction_seg.onnx --obstruction-frames --obstacle-weight 3
+    --obstacle-seeds 300-379 (the
+    obstruction detector's).
     """
     from rowsight.train.corridor_seg import train_corridor_seg
     from rowsight.train.cropweed import parse_seeds
@@ -130,5 +143,9 @@ def corridor_seg(
     train = parse_seeds(seeds, "--seeds")
     val = parse_seeds(val_seeds, "--val-seeds") if val_seeds else None
     result = train_corridor_seg(out, seeds=train, val_seeds=val, epochs=epochs, frames_per_seed=frames_per_seed,
-                                cache=cache, threads=threads, seed=seed)
+                                cache=cache, threads=threads, seed=seed, width=width,
+                                with_obstruction_frames=obstruction_frames,
+                                obstacle_weight=obstacle_weight, leaf_cache=leaf_cache,
+                                obstacle_seeds=parse_seeds(obstacle_seeds, "--obstacle-seeds") if obstacle_seeds
+                                else (), command="rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
     typer.echo(f"wrote {out} ({result.get('parameters', 0)} parameters, {result.get('seconds', 0):.0f} s)")

@@ -69,18 +69,19 @@ class CorridorSegmenter:
 
     Args:
         path: The ONNX model (``None``: the shipped one).
+        threads: ONNX Runtime intra-op threads.
 
     Raises:
         InputError: No model at *path* (or none shipped), or not a corridor segmenter.
     """
 
-    def __init__(self, path: str | Path | None = None) -> None:
+    def __init__(self, path: str | Path | None = None, threads: int = 1) -> None:
         p = shipped_segmenter_path() if path is None else Path(path)
         if p is None or not p.is_file():
             raise InputError(str(p or "rowsight/models/corridor_seg.onnx"), "an ONNX corridor segmenter",
                              "no such file")
         self.path = p
-        self._session = cpu_session(p, 1)
+        self._session = cpu_session(p, threads)
         meta = self._session.get_modelmeta().custom_metadata_map.get("rowsight", "")
         try:
             self.info: dict[str, Any] = json.loads(meta) if meta else {}
@@ -97,9 +98,10 @@ class CorridorSegmenter:
         w = self.input_width_px
         return w, max(16, 2 * round(height_px * w / width_px / 2))
 
-    def segment(self, image_bgr: NDArray[np.uint8]) -> Segmentation:
-        """Segment one BGR frame ``(H, W, 3)`` uint8 (any size; reduced with ``INTER_AREA``; the network's input
-        padded at the bottom to a multiple of 16 rows and its output cropped back)."""
+    def logits(self, image_bgr: NDArray[np.uint8]) -> NDArray[np.float32]:
+        """``(C, h, w)`` class logits (:data:`CLASSES`) of one BGR frame ``(H, W, 3)`` uint8 (any size; reduced
+        with ``INTER_AREA``; the network's input padded at the bottom to a multiple of 16 rows and its output
+        cropped back): ``w`` is half of :attr:`input_width_px`."""
         h0, w0 = image_bgr.shape[:2]
         w, h = self.input_size(w0, h0)
         interp = cv2.INTER_AREA if w < w0 else cv2.INTER_LINEAR
@@ -108,11 +110,15 @@ class CorridorSegmenter:
         if pad:
             small = cv2.copyMakeBorder(small, 0, pad, 0, 0, cv2.BORDER_REPLICATE)
         x = np.ascontiguousarray(small.transpose(2, 0, 1)[None], dtype=np.float32)
-        logits = self._session.run(None, {self._input: x})[0][0, :, :h // 2]
+        return np.asarray(self._session.run(None, {self._input: x})[0][0, :, :h // 2], np.float32)
+
+    def segment(self, image_bgr: NDArray[np.uint8]) -> Segmentation:
+        """Segment one BGR frame ``(H, W, 3)`` uint8 (see :meth:`logits`)."""
+        logits = self.logits(image_bgr)
         labels = np.argmax(logits, axis=0).astype(np.uint8)
         e = np.exp(logits - logits.max(axis=0, keepdims=True))
         prob = (e[STALK] / e.sum(axis=0)).astype(np.float32)
-        return Segmentation(labels, prob, logits.shape[2] / w0)
+        return Segmentation(labels, prob, logits.shape[2] / image_bgr.shape[1])
 
 
 def seg_stalk_bases(seg: Segmentation, min_run_px: NDArray[np.floating] | float, run_share: float = 0.5,

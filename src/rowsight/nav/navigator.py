@@ -57,9 +57,13 @@ class NavigatorConfig:
         use_vo: Predict with visual odometry (``False``: with the last command only, noisier).
         vo_config: :class:`~rowsight.nav.vo.VOConfig` keys.
         obstruction: The leaf/obstacle check (:data:`~rowsight.nav.obstruction.OBSTRUCTION_DETECTORS`): ``forest``
-            (paper 003's superpixel random forest, with an obstacle class).
+            (paper 003's superpixel random forest, with an obstacle class; the default) or ``segnet`` (a per-pixel
+            segmentation network, :mod:`rowsight.nav.obstruction_seg`: more accurate per pixel and finds more
+            obstacles, but on corridor seeds 100-109 it called leaves hanging across the corridor "blocked" for
+            up to 4 checks in a row; the forest drives the closed-loop bench's 1 km without a false stop).
         obstruction_every: Run the leaf/obstacle check every N frames (0: never). Lower reacts sooner, costs more.
-        obstruction_config: The check's config keys (:class:`~rowsight.nav.obstruction.LeafObstructionConfig`).
+        obstruction_config: The check's config keys (:class:`~rowsight.nav.obstruction_seg.SegObstructionConfig`
+            or :class:`~rowsight.nav.obstruction.LeafObstructionConfig`).
         blocked_frames: Consecutive "blocked" checks before stopping. Higher ignores one-off misclassifications
             and stops later.
         leaf_hold_s: How long a leaf over the view may keep the robot driving without row measurements (s).

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 import cv2
 import numpy as np
@@ -60,11 +60,11 @@ _LEAF = CLASSES.index("leaf")
 
 
 @dataclass(frozen=True)
-class LeafObstructionConfig:
-    """Configuration of :class:`LeafObstructionDetector` (fields mirror its constructor; see there)."""
+class ObstructionRegionConfig:
+    """The settings every pixel-classifying obstruction detector shares: its model, the corridor region ahead and
+    the decision thresholds (fields mirror the detectors' constructors; see :class:`LeafObstructionDetector`)."""
 
     model: str | None = None
-    segmentation: Segmentation | None = None
     roi_near_m: float = bounded(0.6, ge=0.0, le=20.0, unit="m")
     roi_far_m: float = bounded(1.8, gt=0.0, le=50.0, unit="m")
     roi_half_width_m: float = bounded(0.2, gt=0.0, le=5.0, unit="m")
@@ -79,12 +79,19 @@ class LeafObstructionConfig:
     def __post_init__(self) -> None:
         check_fields(self)
         if self.roi_far_m <= self.roi_near_m:
-            raise ConfigError(f"LeafObstructionDetector: roi_far_m ({self.roi_far_m}) must exceed roi_near_m "
+            raise ConfigError(f"obstruction detector: roi_far_m ({self.roi_far_m}) must exceed roi_near_m "
                               f"({self.roi_near_m})")
         for name in ("roi_u_frac", "roi_v_frac"):
             lo, hi = getattr(self, name)
             if not 0.0 <= lo < hi <= 1.0:
-                raise ConfigError(f"LeafObstructionDetector.{name}: expected 0 <= lo < hi <= 1, got {(lo, hi)}")
+                raise ConfigError(f"obstruction detector.{name}: expected 0 <= lo < hi <= 1, got {(lo, hi)}")
+
+
+@dataclass(frozen=True)
+class LeafObstructionConfig(ObstructionRegionConfig):
+    """Configuration of :class:`LeafObstructionDetector` (fields mirror its constructor; see there)."""
+
+    segmentation: Segmentation | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,7 +167,7 @@ def _camera_roi(camera: Camera, w: int, h: int, near_m: float, far_m: float, hal
     return mask.astype(bool) if mask.any() else None
 
 
-def corridor_roi(shape_hw: tuple[int, int], config: LeafObstructionConfig, camera: Camera | None = None
+def corridor_roi(shape_hw: tuple[int, int], config: ObstructionRegionConfig, camera: Camera | None = None
                  ) -> NDArray[np.bool_]:
     """``(h, w)`` bool mask of the corridor ahead in an image of *shape_hw* (see the module docstring).
 
@@ -198,7 +205,7 @@ def obstacle_span(class_map: NDArray[np.uint8], roi: NDArray[np.bool_]) -> float
 
 
 def decide(class_map: NDArray[np.uint8], top_probability: NDArray[np.float32], roi: NDArray[np.bool_],
-       image_size: tuple[int, int], config: LeafObstructionConfig) -> ObstructionResult:
+       image_size: tuple[int, int], config: ObstructionRegionConfig) -> ObstructionResult:
     """The clear / leaf / blocked call of the module docstring.
 
     Args:
@@ -235,74 +242,26 @@ def decide(class_map: NDArray[np.uint8], top_probability: NDArray[np.float32], r
                              image_size)
 
 
-class LeafObstructionDetector:
-    """Superpixel leaf / ground / sky (+ obstacle) classification and the clear / leaf / blocked call.
+class PixelObstructionDetector:
+    """The part every pixel-classifying obstruction detector shares: the corridor region ahead and the
+    clear / leaf / blocked call from a class map (:func:`decide`). A subclass sets :attr:`config` and
+    implements :meth:`classify`, :attr:`model_path` and :attr:`provenance`."""
 
-    Args:
-        model: The classifier ``.onnx`` (``None``: the shipped one, :func:`~rowsight.nav.obstruction_model.
-            shipped_model`: the Fast-SLIC model where fast-slic is installed, else the scikit-image one).
-        segmentation: How frames become superpixels
-            (:class:`~rowsight.nav.obstruction_features.Segmentation`); ``None``: the one the model was
-            trained with (the right choice unless comparing).
-        roi_near_m: Near edge of the corridor region ahead, robot x (m), used with a camera (keep it beyond
-            the ground seen at the image bottom).
-        roi_far_m: Far edge (m). Farther looks ahead sooner and sees more row-side leaves in the region.
-        roi_half_width_m: Half the corridor region's width (m); about the robot's half width.
-        roi_height_m: Height of the region's far face (m): how much of an upright obstacle at the far edge
-            counts.
-        roi_u_frac: Without a camera: the region's horizontal extent, fractions of the width.
-        roi_v_frac: Without a camera: its vertical extent, fractions of the height (0 = top).
-        blocked_fraction: Obstacle share of the region that makes it blocked. Lower stops sooner (and on a
-            few misclassified superpixels).
-        blocked_span: Width of one connected obstacle band, as a share of the region's width, that makes it
-            blocked whatever its area (a thin stalk lodged across the corridor).
-        leaf_fraction: Leaf share of the region that makes the call "leaf" instead of "clear". The default (a
-            little under the 50 % the bench's truth uses: the classifier calls some dark leaf ground) was tuned
-            on corridor seeds 100-119.
-        threads: ONNX Runtime threads.
+    config: ObstructionRegionConfig
 
-    Attributes:
-        segmentation: The segmentation in use.
+    @property
+    def model_path(self) -> Path:
+        """The model file in use."""
+        raise NotImplementedError
 
-    Raises:
-        ConfigError: A parameter out of its bounds.
-        InputError: The model cannot be loaded or is not a leaf-obstruction model.
-    """
-
-    def __init__(self, model: str | Path | None = None, segmentation: Segmentation | None = None,
-                 roi_near_m: float = 0.6, roi_far_m: float = 1.8, roi_half_width_m: float = 0.2,
-                 roi_height_m: float = 0.3, roi_u_frac: Pair = (0.3, 0.7), roi_v_frac: Pair = (0.45, 1.0),
-                 blocked_fraction: float = 0.2, blocked_span: float = 0.6, leaf_fraction: float = 0.45,
-                 threads: int = 1) -> None:
-        self.config = LeafObstructionConfig(
-            None if model is None else str(model), segmentation, roi_near_m, roi_far_m, roi_half_width_m,
-            roi_height_m, tuple(roi_u_frac), tuple(roi_v_frac), blocked_fraction,  # type: ignore[arg-type]
-            blocked_span, leaf_fraction, threads)
-        self.classifier = LeafClassifier(model, threads)
-        self.segmentation = segmentation or Segmentation.from_mapping(self.classifier.info.trained_with)
-
-    @classmethod
-    def from_config(cls, config: LeafObstructionConfig) -> LeafObstructionDetector:
-        """The detector of *config*."""
-        return cls(**{f.name: getattr(config, f.name) for f in fields(config)})
-
-    def __repr__(self) -> str:
-        s = self.segmentation
-        return (f"LeafObstructionDetector({self.classifier.path.name}: {s.n_segments} {s.superpixel_backend} "
-                f"superpixels at {s.work_width_px or 'full'} px)")
-
-    def features(self, image_bgr: NDArray[np.uint8]) -> SuperpixelFeatures:
-        """Superpixels of the working image and their features (the classifier's columns)."""
-        info = self.classifier.info
-        return frame_features(image_bgr, self.segmentation, info.channels, info.stats)
+    @property
+    def provenance(self) -> dict[str, Any]:
+        """What the model's metadata says it was trained on (seeds, settings)."""
+        raise NotImplementedError
 
     def classify(self, image_bgr: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
         """``(h, w)`` uint8 class map (ids of :data:`CLASSES`) and ``(h, w)`` float32 top probability."""
-        f = self.features(image_bgr)
-        p = self.classifier.probabilities(f.values)
-        best = np.argmax(p, axis=1)
-        cls = self.classifier.class_ids[best].astype(np.uint8)
-        return cls[f.labels], p[np.arange(len(p)), best].astype(np.float32)[f.labels]
+        raise NotImplementedError
 
     def roi_mask(self, shape_hw: tuple[int, int], camera: Camera | None = None) -> NDArray[np.bool_]:
         """``(h, w)`` mask of the corridor ahead at resolution *shape_hw* (:func:`corridor_roi`)."""
@@ -332,22 +291,105 @@ class LeafObstructionDetector:
         return decide(class_map, top_probability, roi, image_size, self.config)
 
 
+class LeafObstructionDetector(PixelObstructionDetector):
+    """Superpixel leaf / ground / sky (+ obstacle) classification and the clear / leaf / blocked call.
+
+    Args:
+        model: The classifier ``.onnx`` (``None``: the shipped one, :func:`~rowsight.nav.obstruction_model.
+            shipped_model`: the Fast-SLIC model where fast-slic is installed, else the scikit-image one).
+        roi_near_m: Near edge of the corridor region ahead, robot x (m), used with a camera (keep it beyond
+            the ground seen at the image bottom).
+        roi_far_m: Far edge (m). Farther looks ahead sooner and sees more row-side leaves in the region.
+        roi_half_width_m: Half the corridor region's width (m); about the robot's half width.
+        roi_height_m: Height of the region's far face (m): how much of an upright obstacle at the far edge
+            counts.
+        roi_u_frac: Without a camera: the region's horizontal extent, fractions of the width.
+        roi_v_frac: Without a camera: its vertical extent, fractions of the height (0 = top).
+        blocked_fraction: Obstacle share of the region that makes it blocked. Lower stops sooner (and on a
+            few misclassified superpixels).
+        blocked_span: Width of one connected obstacle band, as a share of the region's width, that makes it
+            blocked whatever its area (a thin stalk lodged across the corridor).
+        leaf_fraction: Leaf share of the region that makes the call "leaf" instead of "clear". The default (a
+            little under the 50 % the bench's truth uses: the classifier calls some dark leaf ground) was tuned
+            on corridor seeds 100-119.
+        threads: ONNX Runtime threads.
+        segmentation: How frames become superpixels
+            (:class:`~rowsight.nav.obstruction_features.Segmentation`); ``None``: the one the model was
+            trained with (the right choice unless comparing).
+
+    Attributes:
+        segmentation: The segmentation in use.
+
+    Raises:
+        ConfigError: A parameter out of its bounds.
+        InputError: The model cannot be loaded or is not a leaf-obstruction model.
+    """
+
+    def __init__(self, model: str | Path | None = None, roi_near_m: float = 0.6, roi_far_m: float = 1.8,
+                 roi_half_width_m: float = 0.2, roi_height_m: float = 0.3, roi_u_frac: Pair = (0.3, 0.7),
+                 roi_v_frac: Pair = (0.45, 1.0), blocked_fraction: float = 0.2, blocked_span: float = 0.6,
+                 leaf_fraction: float = 0.45, threads: int = 1, segmentation: Segmentation | None = None) -> None:
+        self.config = LeafObstructionConfig(
+            None if model is None else str(model), roi_near_m, roi_far_m, roi_half_width_m,
+            roi_height_m, tuple(roi_u_frac), tuple(roi_v_frac), blocked_fraction,  # type: ignore[arg-type]
+            blocked_span, leaf_fraction, threads, segmentation)
+        self.classifier = LeafClassifier(model, threads)
+        self.segmentation = segmentation or Segmentation.from_mapping(self.classifier.info.trained_with)
+
+    @classmethod
+    def from_config(cls, config: LeafObstructionConfig) -> LeafObstructionDetector:
+        """The detector of *config*."""
+        return cls(**{f.name: getattr(config, f.name) for f in fields(config)})
+
+    def __repr__(self) -> str:
+        s = self.segmentation
+        return (f"LeafObstructionDetector({self.classifier.path.name}: {s.n_segments} {s.superpixel_backend} "
+                f"superpixels at {s.work_width_px or 'full'} px)")
+
+    @property
+    def model_path(self) -> Path:
+        """The forest's ``.onnx`` file."""
+        return self.classifier.path
+
+    @property
+    def provenance(self) -> dict[str, Any]:
+        """The forest's provenance, with the segmentation it was trained with (``trained_with``)."""
+        return {**self.classifier.info.provenance, "trained_with": self.classifier.info.trained_with}
+
+    def features(self, image_bgr: NDArray[np.uint8]) -> SuperpixelFeatures:
+        """Superpixels of the working image and their features (the classifier's columns)."""
+        info = self.classifier.info
+        return frame_features(image_bgr, self.segmentation, info.channels, info.stats)
+
+    def classify(self, image_bgr: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+        """``(h, w)`` uint8 class map (ids of :data:`CLASSES`) and ``(h, w)`` float32 top probability."""
+        f = self.features(image_bgr)
+        p = self.classifier.probabilities(f.values)
+        best = np.argmax(p, axis=1)
+        cls = self.classifier.class_ids[best].astype(np.uint8)
+        return cls[f.labels], p[np.arange(len(p)), best].astype(np.float32)[f.labels]
+
+
 class ObstructionDetector(Protocol):
     """Tells "clear", "leaf, drive on" and "blocked, stop" apart in one forward frame."""
 
     def detect(self, image_bgr: NDArray[np.uint8], camera: Camera | None = None) -> ObstructionResult: ...
 
 
-#: Registry of obstruction detectors (``forest``: paper 003's superpixel forest).
+#: Registry of obstruction detectors (``segnet``: the per-pixel network, the default; ``forest``: paper 003's
+#: superpixel forest).
 OBSTRUCTION_DETECTORS: Registry[ObstructionDetector] = Registry("obstruction detector")
 OBSTRUCTION_DETECTORS.register("forest", config=LeafObstructionConfig)(LeafObstructionDetector)
 
 
 def load_obstruction_detectors() -> Registry[ObstructionDetector]:
-    """The registry with the built-in obstruction detectors (registered in this module)."""
+    """Import the built-in obstruction detectors (which registers them) and return the registry."""
+    from rowsight.nav import obstruction_seg  # noqa: F401  (registers "segnet")
+
     return OBSTRUCTION_DETECTORS
 
 
 __all__ = ["OBSTRUCTION_DETECTORS", "Decision", "LeafObstructionConfig", "LeafObstructionDetector",
-           "ObstructionDetector", "ObstructionResult", "Segmentation", "class_fractions", "corridor_roi", "decide",
-           "load_obstruction_detectors", "obstacle_span"]
+           "ObstructionDetector", "ObstructionRegionConfig", "ObstructionResult", "PixelObstructionDetector",
+           "Segmentation", "class_fractions", "corridor_roi", "decide", "load_obstruction_detectors",
+           "obstacle_span"]

@@ -33,6 +33,10 @@ KIND = "leaf_obstruction"
 #: *obstacle*, anything that is neither plant, ground nor sky (a crate, a lodged stalk across the corridor):
 #: what makes a corridor blocked.
 CLASSES = ("sky", "ground", "leaf", "obstacle")
+#: Class id (:data:`CLASSES`) of each corridor-simulator label id 0 … 5 (sky, soil, stalk, leaf, weed,
+#: obstacle): sky → sky, soil → ground, every plant part → leaf (the paper's "leaf"; weeds too: the robot drives
+#: over them), obstacle → obstacle. Training labels and the segmentation network's classes map through it.
+SIM_LABEL_CLASS = np.array([0, 1, 2, 2, 2, 3], np.uint8)
 #: The paper's class of each of :data:`CLASSES` (obstacles have none: -1).
 PAPER_CLASS = (0, 1, 2, -1)
 PAPER_NAMES = ("sky", "ground", "leaf")
@@ -156,4 +160,4 @@ class LeafClassifier:
 
 
 __all__ = ["CLASSES", "KIND", "PAPER_CLASS", "PAPER_NAMES", "SHIPPED_FAST_SLIC_MODEL", "SHIPPED_MODEL",
-           "LeafClassifier", "LeafModelInfo", "fast_slic_available", "parse_info", "shipped_model"]
+           "SIM_LABEL_CLASS", "LeafClassifier", "LeafModelInfo", "fast_slic_available", "parse_info", "shipped_model"]

@@ -60,6 +60,9 @@ SCALE_GROUND = "ground plane"
 SCALE_NONE = "none (unit steps)"
 SCALE_PREDICTED = "constant velocity"
 SCALE_HELD = "held"
+#: Measured frames before the speed gate (``max_speed_change_mps``) acts, and rejections in a row after which
+#: it yields.
+GATE_AFTER = 3
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,7 @@ class VOConfig:
     motion_prior_sd_m: float = bounded(0.01, ge=0.0, le=10.0, unit="m")
     motion_prior_sd_deg: float = bounded(0.5, ge=0.0, le=90.0, unit="deg")
     equalize: bool = True
+    max_speed_change_mps: float = bounded(1.0, ge=0.0, le=100.0, unit="m/s")
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -201,6 +205,11 @@ class MonocularVO:
               raising it follows harder accelerations.
             * ``equalize`` — contrast-limited histogram equalisation (CLAHE) of the grey image before
               detection and tracking (dark soil, dusk).
+            * ``max_speed_change_mps`` — a measured motion whose speed differs from the last measured one by
+              more than this between two frames is physically implausible (a rover does not gain 1 m/s in a
+              frame) and is treated as lost: the frame is predicted instead. The gate needs
+              :data:`GATE_AFTER` measured frames first, and yields after :data:`GATE_AFTER` rejections in a row
+              (the speed did change, or the last one was wrong). 0 disables it; lower rejects more.
             * ``report_attitude`` — include the estimated body pitch and roll in ``T_world_robot`` (the
               position stays on the ground, ``z = 0``); ``False`` gives planar poses.
         camera: The calibrated forward camera (its image size must match the frames).
@@ -211,6 +220,9 @@ class MonocularVO:
         self.camera = camera
         self._state: _Track | None = None
         self._velocity = Pose2D.identity()  # last measured per-frame motion (constant-velocity prediction)
+        self._measured = 0  # frames measured since the start (the speed gate's warm-up)
+        self._gated = 0  # speed-gate rejections in a row
+        self._last_t_s: float | None = None
         self._paper_pose = Transform3D.identity()
         self._focal = 0.5 * (camera.intrinsics.fx_px + camera.intrinsics.fy_px)
         self._mask: NDArray[np.uint8] | None = None
@@ -220,6 +232,8 @@ class MonocularVO:
         """Forget everything; the next frame starts a new trajectory at the identity."""
         self._state = None
         self._velocity = Pose2D.identity()
+        self._measured = self._gated = 0
+        self._last_t_s = None
         self._paper_pose = Transform3D.identity()
 
     # ------------------------------------------------------------------ public
@@ -365,7 +379,11 @@ class MonocularVO:
         n_in = int(mf.inliers.sum())
         if n_in < cfg.min_ground_inliers:
             return self._lost(gray, pyr, t_s, f"too few ground inliers after refinement ({n_in})", n)
-        self._velocity = st.T_key_curr.inverse() @ mf.T_key_curr
+        motion = st.T_key_curr.inverse() @ mf.T_key_curr
+        jump = self._speed_jump_mps(motion, t_s)
+        if jump is not None:
+            return self._lost(gray, pyr, t_s, f"implausible speed change ({jump:.2f} m/s in one frame)", n)
+        self._velocity = motion
         st.T_key_curr, st.tilt = mf.T_key_curr, mf.tilt
         pose = st.T_world_key @ mf.T_key_curr
         redetect = few or st.since_key >= cfg.redetect_every
@@ -374,6 +392,21 @@ class MonocularVO:
         return self._step(pose, t_s, True, "", n, n_in, redetect, st.tilt)
 
     # ------------------------------------------------------------------ helpers
+    def _speed_jump_mps(self, motion: Pose2D, t_s: float) -> float | None:
+        """The speed change of *motion* (this frame's) over the last measured motion, m/s, when the gate
+        rejects it; ``None`` when it passes (and it is counted as measured)."""
+        limit = self.config.max_speed_change_mps
+        dt = None if self._last_t_s is None else float(t_s) - self._last_t_s
+        if limit > 0 and dt is not None and dt > 0 and self._measured >= GATE_AFTER and self._gated < GATE_AFTER:
+            v = self._velocity
+            jump = math.hypot(motion.x_m - v.x_m, motion.y_m - v.y_m) / dt
+            if jump > limit:
+                self._gated += 1
+                return jump
+        self._measured += 1
+        self._gated = 0
+        return None
+
     def _lost(self, gray: NDArray[np.uint8], pyr: Gray, t_s: float, reason: str,
               n_tracks: int) -> VOStep:
         """Predict this frame's pose, re-detect on it and report why."""
@@ -415,6 +448,7 @@ class MonocularVO:
 
     def _step(self, pose: Pose2D, t_s: float, ok: bool, reason: str, n: int, inliers: int, redetected: bool,
               tilt: tuple[float, float] = (0.0, 0.0), scale: str = SCALE_GROUND) -> VOStep:
+        self._last_t_s = float(t_s)
         T = Transform3D.from_pose2d(pose)
         if self.config.report_attitude:
             R = Rotation.from_euler("YX", list(tilt)).as_matrix()

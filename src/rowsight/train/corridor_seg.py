@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.nav.corridor_seg import CLASSES, INPUT_SIZE, OUTPUT_SIZE
+from rowsight.train.leaf import FrameRecipe, corridor_frames
 from rowsight.train.model import require_torch
 
 #: Default training seeds (disjoint from the bench's report seeds 0–29 and tuning seeds 100–119).
@@ -80,6 +81,47 @@ def render_frames(seeds: Sequence[int], frames_per_seed: int, cache: Path = CACH
             cv2.imwrite(str(folder / f"{i:05d}_labels.png"), f.labels)
             out.append((folder / f"{i:05d}.png", folder / f"{i:05d}_labels.png"))
         done.write_text(json.dumps(idx))
+    return out
+
+
+def _seed_text(seeds: Sequence[int]) -> str | list[int]:
+    """``"a-b"`` for a contiguous run of seeds, else the list."""
+    ss = [int(v) for v in seeds]
+    if ss and ss == list(range(ss[0], ss[0] + len(ss))):
+        return f"{ss[0]}-{ss[-1]}"
+    return ss
+
+
+def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameRecipe | None = None,
+                       leaf_cache: Path | None = None) -> list[tuple[Path, Path]]:
+    """The leaf-obstruction frames of *seeds* (:class:`rowsight.train.leaf.FrameRecipe`: random poses, poses
+    before the blocking obstacle, drives past hanging leaves) as ``(input png, labels png)`` pairs in *cache*.
+
+    Args:
+        seeds: Corridor seeds.
+        cache: Folder of the network's inputs (the frame reduced to :data:`INPUT_SIZE`) and full labels.
+        recipe: Which frames (default ``FrameRecipe()``: the forest's training frames).
+        leaf_cache: The forest trainer's full-resolution frame cache to render into or reuse (``None``: render
+            in memory).
+    """
+    recipe = recipe or FrameRecipe()
+    out: list[tuple[Path, Path]] = []
+    w_in, h_in = INPUT_SIZE
+    for sd in seeds:
+        folder = Path(cache) / f"obstruction_seed{int(sd)}_{recipe.key()}"
+        done = folder / "done.json"
+        if done.is_file():
+            n = int(json.loads(done.read_text())["frames"])
+            out += [(folder / f"{i:03d}.png", folder / f"{i:03d}_labels.png") for i in range(n)]
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        frames = list(corridor_frames([int(sd)], recipe, leaf_cache))
+        for i, f in enumerate(frames):
+            small = cv2.resize(f.image_bgr, (w_in, h_in), interpolation=cv2.INTER_AREA)
+            cv2.imwrite(str(folder / f"{i:03d}.png"), small)
+            cv2.imwrite(str(folder / f"{i:03d}_labels.png"), f.labels)
+            out.append((folder / f"{i:03d}.png", folder / f"{i:03d}_labels.png"))
+        done.write_text(json.dumps({"frames": len(frames), "kinds": [f.kind for f in frames]}))
     return out
 
 
@@ -239,10 +281,17 @@ def export_segmenter(net: Any, out: Path, provenance: dict[str, Any]) -> Path:
     return out
 
 
+#: Frames of the extra obstacle seeds (``obstacle_seeds``): every seed has an obstacle, 8 poses before it.
+OBSTACLE_RECIPE = FrameRecipe(random_frames=2, obstacle_frames=8, scan_frames=0, obstacle_share=1.0)
+
+
 def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs: int = 36,
                        frames_per_seed: int = 8, val_seeds: Sequence[int] | None = None, batch: int = 8,
                        lr: float = 4e-3, width: int = 12,
-                       stalk_weight: float = 2.0, cache: Path = CACHE, threads: int = 1, seed: int = 0) -> dict:
+                       stalk_weight: float = 2.0, cache: Path = CACHE, threads: int = 1, seed: int = 0,
+                       with_obstruction_frames: bool = False, obstacle_weight: float = 1.0,
+                       obstacle_seeds: Sequence[int] = (), leaf_cache: Path | None = None,
+                       command: str | None = None) -> dict:
     """Render (cached), train and export the corridor segmenter; returns what was done and measured.
 
     Args:
@@ -259,6 +308,15 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
         cache: Folder of rendered frames.
         threads: PyTorch threads.
         seed: Seed of the initialisation, the order and the augmentation.
+        with_obstruction_frames: Also train on the leaf-obstruction frames of the same seeds
+            (:func:`obstruction_frames`: poses before obstacles, leaves over the lens), which the driven path
+            rarely shows; the obstruction detector's model (``segnet``) is trained so.
+        obstacle_weight: Loss weight of the obstacle class (rare, and missing one is the costly error).
+        obstacle_seeds: More seeds, each drawn with an obstacle (a crate or a stalk lodged across the
+            corridor: :data:`OBSTACLE_RECIPE`), whose frames before it are added: a thin lodged stalk is
+            otherwise seen too rarely to be learnt.
+        leaf_cache: The forest trainer's frame cache to reuse for those frames (``None``: render them).
+        command: The command line that trained it (recorded in the model's metadata).
 
     Returns:
         ``{"out", "seeds", "frames", "epochs", "seconds", "loss", "parameters", "validation": {...}}``.
@@ -267,7 +325,12 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
     torch.set_num_threads(int(threads))
     torch.manual_seed(seed)
     t0 = time.perf_counter()
-    imgs, tgts = load_frames(render_frames(list(seeds), frames_per_seed, cache))
+    pairs = render_frames(list(seeds), frames_per_seed, cache)
+    if with_obstruction_frames:
+        pairs += obstruction_frames(list(seeds), cache, leaf_cache=leaf_cache)
+    if len(obstacle_seeds):
+        pairs += obstruction_frames(list(obstacle_seeds), cache, OBSTACLE_RECIPE)
+    imgs, tgts = load_frames(pairs)
     t_data = time.perf_counter() - t0
     net = build_segmenter(width)
     steps = max(1, epochs * (len(imgs) // batch))
@@ -275,6 +338,7 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.15)
     class_w = torch.ones(len(CLASSES))
     class_w[CLASSES.index("stalk")] = stalk_weight
+    class_w[CLASSES.index("obstacle")] = obstacle_weight
     rng = np.random.default_rng(seed)
     losses = [_epoch(net, opt, sched, imgs, tgts, rng, batch, class_w) for _ in range(epochs)]
     val: dict[str, float] = {}
@@ -283,8 +347,10 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
         val = pixel_accuracy(net, vi, vt)
     seconds = time.perf_counter() - t0
     n_par = int(sum(p.numel() for p in net.parameters()))
-    prov = {"seeds": f"{seeds.start}-{seeds.stop - 1}" if isinstance(seeds, range) else list(seeds),
+    prov = {"seeds": _seed_text(seeds),
             "frames": len(imgs), "epochs": epochs, "width": width, "stalk_weight": stalk_weight, "lr": lr,
+            "obstruction_frames": bool(with_obstruction_frames), "obstacle_weight": obstacle_weight,
+            "obstacle_seeds": _seed_text(obstacle_seeds), **({"command": command} if command else {}),
             "batch": batch, "parameters": n_par, "final_loss": round(losses[-1], 4),
             "validation": {k: round(v, 4) for k, v in val.items()}, "train_seconds": round(seconds, 1),
             "torch": str(torch.__version__)}
@@ -295,5 +361,5 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
             "ok": math.isfinite(losses[-1])}
 
 
-__all__ = ["CACHE", "TRAIN_SEEDS", "augment", "build_segmenter", "export_segmenter", "label_shares",
-           "load_frames", "pixel_accuracy", "render_frames", "train_corridor_seg"]
+__all__ = ["CACHE", "OBSTACLE_RECIPE", "TRAIN_SEEDS", "augment", "build_segmenter", "export_segmenter", "label_shares",
+           "load_frames", "obstruction_frames", "pixel_accuracy", "render_frames", "train_corridor_seg"]

@@ -52,10 +52,8 @@ from rowsight.core.camera import Camera
 from rowsight.core.errors import InputError, RowsightError
 from rowsight.core.transforms import Pose2D
 from rowsight.nav.obstruction_features import FAST_CHANNELS, FAST_STATS, Segmentation, feature_names, frame_features
-from rowsight.nav.obstruction_model import CLASSES, LeafModelInfo
+from rowsight.nav.obstruction_model import CLASSES, SIM_LABEL_CLASS, LeafModelInfo
 
-#: Class id (:data:`CLASSES`) of each simulator label id 0 … 5 (see the module docstring).
-SIM_LABEL_CLASS = np.array([0, 1, 2, 2, 2, 3], np.uint8)
 #: Default training seeds (disjoint from the bench's report seeds 0–29 and tuning seeds 100–119).
 TRAIN_SEEDS = range(200, 260)
 
