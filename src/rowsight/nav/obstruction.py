@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, Self
 
 import cv2
 import numpy as np
@@ -249,6 +249,11 @@ class PixelObstructionDetector:
 
     config: ObstructionRegionConfig
 
+    @classmethod
+    def from_config(cls, config: ObstructionRegionConfig) -> Self:
+        """The detector of *config* (its config class: fields named as the constructor's parameters)."""
+        return cls(**{f.name: getattr(config, f.name) for f in fields(config)})
+
     @property
     def model_path(self) -> Path:
         """The model file in use."""
@@ -335,11 +340,6 @@ class LeafObstructionDetector(PixelObstructionDetector):
             blocked_span, leaf_fraction, threads, segmentation)
         self.classifier = LeafClassifier(model, threads)
         self.segmentation = segmentation or Segmentation.from_mapping(self.classifier.info.trained_with)
-
-    @classmethod
-    def from_config(cls, config: LeafObstructionConfig) -> LeafObstructionDetector:
-        """The detector of *config*."""
-        return cls(**{f.name: getattr(config, f.name) for f in fields(config)})
 
     def __repr__(self) -> str:
         s = self.segmentation

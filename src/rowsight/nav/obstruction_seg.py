@@ -23,7 +23,7 @@ fall between output pixels. ``onnxruntime`` is imported when the model is loaded
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -100,11 +100,6 @@ class SegObstructionDetector(PixelObstructionDetector):
         self.segmenter = CorridorSegmenter(path or Path("rowsight/models/obstruction_seg.onnx"), threads)
         # (4, 6) 0/1: which simulator classes each obstruction class sums
         self._groups = (SIM_LABEL_CLASS[None, :] == np.arange(len(CLASSES))[:, None]).astype(np.float32)
-
-    @classmethod
-    def from_config(cls, config: SegObstructionConfig) -> SegObstructionDetector:
-        """The detector of *config*."""
-        return cls(**{f.name: getattr(config, f.name) for f in fields(config)})
 
     def __repr__(self) -> str:
         return f"SegObstructionDetector({self.segmenter.path.name}, upsample {self.config.upsample})"

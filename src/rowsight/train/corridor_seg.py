@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.nav.corridor_seg import CLASSES, INPUT_SIZE, OUTPUT_SIZE
+from rowsight.train.cropweed import format_seeds
 from rowsight.train.leaf import FrameRecipe, corridor_frames
 from rowsight.train.model import require_torch
 
@@ -55,13 +56,22 @@ def _frame_indices(rng: np.random.Generator, truth_in_row: NDArray[np.bool_], n:
     return sorted(int(i) for i in pick)
 
 
+def _save_pair(folder: Path, name: str, image_bgr: NDArray[np.uint8], labels: NDArray[np.uint8]
+               ) -> tuple[Path, Path]:
+    """Write a rendered frame as the network's input (reduced to :data:`INPUT_SIZE` with ``INTER_AREA``) and its
+    full-resolution labels; returns ``(input png, labels png)``."""
+    a, b = folder / f"{name}.png", folder / f"{name}_labels.png"
+    cv2.imwrite(str(a), cv2.resize(image_bgr, INPUT_SIZE, interpolation=cv2.INTER_AREA))
+    cv2.imwrite(str(b), labels)
+    return a, b
+
+
 def render_frames(seeds: Sequence[int], frames_per_seed: int, cache: Path = CACHE,
                   distance_m: float = 60.0) -> list[tuple[Path, Path]]:
     """Render (or find in *cache*) *frames_per_seed* frames of each seed; returns ``(input png, labels png)``."""
     from rowsight.sim.corridor import CorridorWorld, drive
 
     out = []
-    w_in, h_in = INPUT_SIZE
     for seed in seeds:
         folder = Path(cache) / f"seed{seed}_n{frames_per_seed}"
         done = folder / "done.json"
@@ -76,20 +86,9 @@ def render_frames(seeds: Sequence[int], frames_per_seed: int, cache: Path = CACH
         idx = _frame_indices(np.random.default_rng([seed, 51]), in_row, frames_per_seed)
         for i in idx:
             f = world.render(path.poses[i], float(path.pitch_rad[i]), float(path.roll_rad[i]), noise_index=i)
-            small = cv2.resize(f.image_bgr, (w_in, h_in), interpolation=cv2.INTER_AREA)
-            cv2.imwrite(str(folder / f"{i:05d}.png"), small)
-            cv2.imwrite(str(folder / f"{i:05d}_labels.png"), f.labels)
-            out.append((folder / f"{i:05d}.png", folder / f"{i:05d}_labels.png"))
+            out.append(_save_pair(folder, f"{i:05d}", f.image_bgr, f.labels))
         done.write_text(json.dumps(idx))
     return out
-
-
-def _seed_text(seeds: Sequence[int]) -> str | list[int]:
-    """``"a-b"`` for a contiguous run of seeds, else the list."""
-    ss = [int(v) for v in seeds]
-    if ss and ss == list(range(ss[0], ss[0] + len(ss))):
-        return f"{ss[0]}-{ss[-1]}"
-    return ss
 
 
 def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameRecipe | None = None,
@@ -106,7 +105,6 @@ def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameR
     """
     recipe = recipe or FrameRecipe()
     out: list[tuple[Path, Path]] = []
-    w_in, h_in = INPUT_SIZE
     for sd in seeds:
         folder = Path(cache) / f"obstruction_seed{int(sd)}_{recipe.key()}"
         done = folder / "done.json"
@@ -116,11 +114,7 @@ def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameR
             continue
         folder.mkdir(parents=True, exist_ok=True)
         frames = list(corridor_frames([int(sd)], recipe, leaf_cache))
-        for i, f in enumerate(frames):
-            small = cv2.resize(f.image_bgr, (w_in, h_in), interpolation=cv2.INTER_AREA)
-            cv2.imwrite(str(folder / f"{i:03d}.png"), small)
-            cv2.imwrite(str(folder / f"{i:03d}_labels.png"), f.labels)
-            out.append((folder / f"{i:03d}.png", folder / f"{i:03d}_labels.png"))
+        out += [_save_pair(folder, f"{i:03d}", f.image_bgr, f.labels) for i, f in enumerate(frames)]
         done.write_text(json.dumps({"frames": len(frames), "kinds": [f.kind for f in frames]}))
     return out
 
@@ -347,10 +341,11 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
         val = pixel_accuracy(net, vi, vt)
     seconds = time.perf_counter() - t0
     n_par = int(sum(p.numel() for p in net.parameters()))
-    prov = {"seeds": _seed_text(seeds),
+    prov = {"seeds": format_seeds(seeds, one_as_range=True),
             "frames": len(imgs), "epochs": epochs, "width": width, "stalk_weight": stalk_weight, "lr": lr,
             "obstruction_frames": bool(with_obstruction_frames), "obstacle_weight": obstacle_weight,
-            "obstacle_seeds": _seed_text(obstacle_seeds), **({"command": command} if command else {}),
+            "obstacle_seeds": format_seeds(obstacle_seeds, one_as_range=True),
+            **({"command": command} if command else {}),
             "batch": batch, "parameters": n_par, "final_loss": round(losses[-1], 4),
             "validation": {k: round(v, 4) for k, v in val.items()}, "train_seconds": round(seconds, 1),
             "torch": str(torch.__version__)}

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import platform
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -124,6 +125,15 @@ def balanced_weights(y: NDArray[np.int64], groups: NDArray[np.str_]) -> NDArray[
         sel = (groups == g) & (y == c)
         w[sel] = 1.0 / sel.sum()
     return w * len(y) / w.sum()
+
+
+def format_seeds(seeds: Sequence[int], one_as_range: bool = False) -> str | list[int]:
+    """The inverse of :func:`parse_seeds` for provenance: ``"a-b"`` for a contiguous run of seeds (one seed:
+    ``"a"``, or ``"a-a"`` with *one_as_range*), else the list."""
+    s = [int(v) for v in seeds]
+    if len(s) == 1 and not one_as_range:
+        return str(s[0])
+    return f"{s[0]}-{s[-1]}" if s and s == list(range(s[0], s[0] + len(s))) else s
 
 
 def parse_seeds(text: str, option: str = "--sim-weeding") -> tuple[int, ...]:

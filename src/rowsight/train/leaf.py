@@ -53,6 +53,7 @@ from rowsight.core.errors import InputError, RowsightError
 from rowsight.core.transforms import Pose2D
 from rowsight.nav.obstruction_features import FAST_CHANNELS, FAST_STATS, Segmentation, feature_names, frame_features
 from rowsight.nav.obstruction_model import CLASSES, SIM_LABEL_CLASS, LeafModelInfo
+from rowsight.train.cropweed import format_seeds
 
 #: Default training seeds (disjoint from the bench's report seeds 0–29 and tuning seeds 100–119).
 TRAIN_SEEDS = range(200, 260)
@@ -309,13 +310,6 @@ def export_forest(clf: Any, out: Path, info: LeafModelInfo) -> Path:
     return out
 
 
-def _seed_text(seeds: Sequence[int]) -> str | list[int]:
-    s = tuple(seeds)
-    if len(s) == 1:
-        return str(s[0])
-    return f"{min(s)}-{max(s)}" if s == tuple(range(min(s), max(s) + 1)) else list(s)
-
-
 def train_leaf(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, trees: int = 20, depth: int = 14,
                recipe: FrameRecipe | None = None, segmentation: Segmentation | None = None,
                channels: Sequence[str] = FAST_CHANNELS, stats: Sequence[str] = FAST_STATS, min_samples_leaf: int = 10,
@@ -361,7 +355,7 @@ def train_leaf(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, trees: int = 20
     share = np.bincount(y, weights=w, minlength=len(CLASSES)) / w.sum()
     provenance = {
         "command": command, "rowsight": __version__, "python": platform.python_version(),
-        "data": {"simulator": "rowsight.sim.corridor", "seeds": _seed_text(t.seeds), "frames": frames,
+        "data": {"simulator": "rowsight.sim.corridor", "seeds": format_seeds(t.seeds), "frames": frames,
                  "recipe": asdict(t.recipe), "superpixels": len(y),
                  "class_weight_share": {c: round(float(v), 4) for c, v in zip(CLASSES, share, strict=True)}},
         "label_mapping": {"sky": "sky", "soil": "ground", "stalk": "leaf", "leaf": "leaf", "weed": "leaf",
