@@ -195,6 +195,9 @@ def test_segnet_probabilities_sum_the_simulator_classes(frames):
     cmap, top = plain.classify(image)
     assert cmap.dtype == np.uint8 and np.array_equal(cmap, np.argmax(p, axis=0))
     np.testing.assert_allclose(top, p.max(axis=0), atol=1e-6)
+    assert p.shape[2] == det.segmenter.info["input_size"][0] // 2  # by default, the width it was trained at
+    wide = SegObstructionDetector(upsample=1, input_width_px=400).probabilities(image)
+    assert wide.shape[1:] == (150, 200)  # any width: the network is fully convolutional
     strict, _ = SegObstructionDetector(upsample=1, obstacle_min_probability=0.99).classify(image)
     ob = CLASSES.index("obstacle")
     assert (strict == ob).sum() < (cmap == ob).sum()  # unsure obstacle pixels fall to their next class

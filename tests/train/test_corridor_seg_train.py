@@ -48,6 +48,33 @@ def test_augment_crops_image_and_targets_together() -> None:
     np.testing.assert_allclose(t.sum(axis=0), 1.0)
 
 
+@pytest.mark.parametrize("width_px", [192, 320, 480])
+def test_augment_reduces_image_and_targets_to_one_scale(width_px: int) -> None:
+    """Multi-scale training: a full-resolution frame and its targets are reduced to the drawn width together,
+    so a label keeps its place (the left half soil, the right half stalk, whatever the scale)."""
+    img = np.zeros((480, 640, 3), np.uint8)
+    img[:, 320:] = 200
+    tgt = np.zeros((len(CLASSES), 240, 320), np.float32)
+    tgt[CLASSES.index("soil"), :, :160] = 1.0
+    tgt[CLASSES.index("stalk"), :, 160:] = 1.0
+    x, t = augment(img, tgt, np.random.default_rng(0), crop=None, width_px=width_px)
+    h = width_px * 3 // 4
+    assert x.shape == (3, h, width_px) and t.shape == (len(CLASSES), h // 2, width_px // 2)
+    np.testing.assert_allclose(t.sum(axis=0), 1.0, atol=1e-5)
+    flipped = t[CLASSES.index("stalk"), :, 0].mean() > 0.5  # augment mirrors half of the copies
+    q = width_px // 8  # a quarter of the target's width
+    stalk_side = t[CLASSES.index("stalk")][:, :q] if flipped else t[CLASSES.index("stalk")][:, -q:]
+    assert stalk_side.min() == pytest.approx(1.0)
+
+
+def test_multi_scale_training_rejects_widths_out_of_range(tmp_path) -> None:
+    from rowsight.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="input_widths"):
+        train_corridor_seg(tmp_path / "m.onnx", seeds=range(300, 301), epochs=1, input_widths=(100, 200),
+                           cache=tmp_path / "cache")
+
+
 def test_network_is_small_and_onnx_matches_torch(tmp_path) -> None:
     net = build_segmenter().eval()
     assert sum(p.numel() for p in net.parameters()) <= 100_000
@@ -101,3 +128,22 @@ def test_tiny_obstruction_training_adds_obstacle_frames_and_runs_as_segnet(tmp_p
     det = SegObstructionDetector(out, upsample=1)
     res = det.detect(np.full((480, 640, 3), 100, np.uint8))
     assert res.class_map.shape == (120, 160) and res.decision in ("clear", "leaf", "blocked")
+
+
+def test_tiny_multi_scale_training_runs_at_the_middle_width(tmp_path) -> None:
+    """``--input-widths``: full-resolution frames in the cache, the middle width recorded as the model's input
+    size, and the detector runs the model there unless told otherwise."""
+    import cv2
+
+    from rowsight.nav.obstruction_seg import SegObstructionDetector
+
+    out = tmp_path / "ms.onnx"
+    r = train_corridor_seg(out, seeds=range(300, 301), epochs=1, frames_per_seed=1, batch=1, width=4,
+                           cache=tmp_path / "cache", input_widths=(224, 288), command="test")
+    assert r["ok"] and r["frames"] == 1
+    stored = next((tmp_path / "cache").glob("seed300_n1_full/*[0-9].png"))
+    assert cv2.imread(str(stored)).shape[:2] == (480, 640)  # kept at full resolution
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["input_size"] == [256, 192] and meta["input_widths"] == [224, 288]
+    res = SegObstructionDetector(out, upsample=1).detect(np.full((480, 640, 3), 100, np.uint8))
+    assert res.class_map.shape == (96, 128)

@@ -9,6 +9,8 @@ from typing import Annotated
 
 import typer
 
+from rowsight.core.errors import InputError
+
 train_app = typer.Typer(help="Train the models rowsight ships (needs the train extra: PyTorch).",
                         no_args_is_help=True)
 
@@ -106,6 +108,16 @@ def leaf(
     typer.echo(f"wrote {out} ({meta.get('bytes', 0) / 1e6:.1f} MB)")
 
 
+def _width_range(text: str | None) -> tuple[int, int] | None:
+    """``"320-480"`` → ``(320, 480)``; ``None`` stays ``None``."""
+    if text is None:
+        return None
+    lo, sep, hi = text.partition("-")
+    if not sep or not lo.strip().isdigit() or not hi.strip().isdigit():
+        raise InputError("--input-widths", "two widths in px as MIN-MAX (e.g. 320-480)", repr(text))
+    return int(lo), int(hi)
+
+
 @train_app.command("corridor-seg")
 def corridor_seg(
     out: Annotated[Path, typer.Option("--out", help="The .onnx corridor segmenter to write (a .json beside it).")],
@@ -128,6 +140,9 @@ def corridor_seg(
                                                             "before it are added (e.g. 300-379).")] = None,
     leaf_cache: Annotated[Path | None, typer.Option(help="The leaf trainer's frame cache to reuse for "
                                                           "--obstruction-frames.")] = None,
+    input_widths: Annotated[str | None, typer.Option(help="Train at several scales: input widths MIN-MAX px "
+                                                          "(e.g. 320-480); the model then runs at the middle "
+                                                          "width.")] = None,
 ) -> None:
     """Train the under-canopy segmenter (sky, soil, stalk, leaf, weed, obstacle) on simulated corridors; write ONNX.
 
@@ -147,5 +162,6 @@ def corridor_seg(
                                 with_obstruction_frames=obstruction_frames,
                                 obstacle_weight=obstacle_weight, leaf_cache=leaf_cache,
                                 obstacle_seeds=parse_seeds(obstacle_seeds, "--obstacle-seeds") if obstacle_seeds
-                                else (), command="rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
+                                else (), input_widths=_width_range(input_widths),
+                                command="rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
     typer.echo(f"wrote {out} ({result.get('parameters', 0)} parameters, {result.get('seconds', 0):.0f} s)")

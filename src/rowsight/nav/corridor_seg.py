@@ -64,18 +64,28 @@ class Segmentation:
         return float(np.mean(self.labels[rows] == cls))
 
 
+def softmax(logits: NDArray[np.floating]) -> NDArray[np.floating]:
+    """Class probabilities of ``(C, h, w)`` logits (softmax over axis 0, the classes)."""
+    e = np.exp(logits - logits.max(axis=0, keepdims=True))
+    return e / e.sum(axis=0, keepdims=True)
+
+
 class CorridorSegmenter:
     """The learnt corridor segmenter (ONNX through ONNX Runtime, one thread).
 
     Args:
         path: The ONNX model (``None``: the shipped one).
         threads: ONNX Runtime intra-op threads.
+        input_width_px: Width frames are reduced to for the network (``None``: the width it was trained at,
+            its metadata's ``input_size``). The network is fully convolutional: wider resolves finer
+            structures, at a time that grows with the square of the width.
 
     Raises:
         InputError: No model at *path* (or none shipped), or not a corridor segmenter.
     """
 
-    def __init__(self, path: str | Path | None = None, threads: int = 1) -> None:
+    def __init__(self, path: str | Path | None = None, threads: int = 1, input_width_px: int | None = None
+                 ) -> None:
         p = shipped_segmenter_path() if path is None else Path(path)
         if p is None or not p.is_file():
             raise InputError(str(p or "rowsight/models/corridor_seg.onnx"), "an ONNX corridor segmenter",
@@ -91,7 +101,8 @@ class CorridorSegmenter:
             raise InputError(p, f"a corridor segmenter with classes {list(CLASSES)}",
                              repr(self.info.get("classes")))
         self._input = self._session.get_inputs()[0].name
-        self.input_width_px = int(self.info.get("input_size", INPUT_SIZE)[0])
+        trained = int(self.info.get("input_size", INPUT_SIZE)[0])
+        self.input_width_px = trained if input_width_px is None else int(input_width_px)
 
     def input_size(self, width_px: int, height_px: int) -> tuple[int, int]:
         """``(w, h)`` a frame of that size is reduced to (width :attr:`input_width_px`, same aspect, ``h`` even)."""
@@ -116,8 +127,7 @@ class CorridorSegmenter:
         """Segment one BGR frame ``(H, W, 3)`` uint8 (see :meth:`logits`)."""
         logits = self.logits(image_bgr)
         labels = np.argmax(logits, axis=0).astype(np.uint8)
-        e = np.exp(logits - logits.max(axis=0, keepdims=True))
-        prob = (e[STALK] / e.sum(axis=0)).astype(np.float32)
+        prob = softmax(logits)[STALK].astype(np.float32)
         return Segmentation(labels, prob, logits.shape[2] / image_bgr.shape[1])
 
 

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from rowsight.core.config import bounded
 from rowsight.core.runtime import packaged_file
 from rowsight.nav.corridor_rows import check_bgr_image
-from rowsight.nav.corridor_seg import CorridorSegmenter
+from rowsight.nav.corridor_seg import CorridorSegmenter, softmax
 from rowsight.nav.obstruction import OBSTRUCTION_DETECTORS, ObstructionRegionConfig, Pair, PixelObstructionDetector
 from rowsight.nav.obstruction_model import CLASSES, SIM_LABEL_CLASS
 
@@ -56,6 +56,7 @@ class SegObstructionConfig(ObstructionRegionConfig):
     leaf_fraction: float = bounded(0.55, gt=0.0, le=1.0)
     upsample: int = bounded(2, ge=1, le=8)
     obstacle_min_probability: float = bounded(0.5, ge=0.0, le=1.0)
+    input_width_px: int = bounded(0, ge=0, le=4096, unit="px")
 
 
 class SegObstructionDetector(PixelObstructionDetector):
@@ -81,6 +82,13 @@ class SegObstructionDetector(PixelObstructionDetector):
         obstacle_min_probability: A pixel is *obstacle* only where that probability reaches this (else its
             next most likely class). Higher stops less often on straw and shadows and misses more thin lodged
             stalks; 0 is the plain argmax.
+        input_width_px: Width the frame is reduced to before the network (height in proportion); 0 keeps the
+            width the model was trained at (its metadata's ``input_size``, 320 px for the shipped one). The
+            network is fully convolutional and runs at any width, and wider resolves the thin far soil between
+            the stalks, but a network trained at one scale generalises unevenly to another: at 400 px the
+            tuning seeds 100-119 gained on average (per-pixel accuracy 0.936 → 0.943, worst 0.889 → 0.905),
+            while on the report seeds one look fell from 0.959 to 0.901 (its soil texture read as straw at the
+            new scale), so the default stays the trained width. Time grows with the square of the width.
 
     Raises:
         ConfigError: A parameter out of its bounds.
@@ -91,18 +99,20 @@ class SegObstructionDetector(PixelObstructionDetector):
                  roi_half_width_m: float = 0.2, roi_height_m: float = 0.3, roi_u_frac: Pair = (0.3, 0.7),
                  roi_v_frac: Pair = (0.45, 1.0), blocked_fraction: float = 0.2, blocked_span: float = 0.8,
                  leaf_fraction: float = 0.55, threads: int = 1, upsample: int = 2,
-                 obstacle_min_probability: float = 0.5) -> None:
+                 obstacle_min_probability: float = 0.5, input_width_px: int = 0) -> None:
         self.config = SegObstructionConfig(
             None if model is None else str(model), roi_near_m, roi_far_m, roi_half_width_m, roi_height_m,
             tuple(roi_u_frac), tuple(roi_v_frac), blocked_fraction, blocked_span,  # type: ignore[arg-type]
-            leaf_fraction, threads, upsample, obstacle_min_probability)
+            leaf_fraction, threads, upsample, obstacle_min_probability, input_width_px)
         path = shipped_seg_model() if model is None else Path(model)
-        self.segmenter = CorridorSegmenter(path or Path("rowsight/models/obstruction_seg.onnx"), threads)
+        self.segmenter = CorridorSegmenter(path or Path("rowsight/models/obstruction_seg.onnx"), threads,
+                                           int(input_width_px) or None)
         # (4, 6) 0/1: which simulator classes each obstruction class sums
         self._groups = (SIM_LABEL_CLASS[None, :] == np.arange(len(CLASSES))[:, None]).astype(np.float32)
 
     def __repr__(self) -> str:
-        return f"SegObstructionDetector({self.segmenter.path.name}, upsample {self.config.upsample})"
+        return (f"SegObstructionDetector({self.segmenter.path.name}, {self.segmenter.input_width_px} px in, "
+                f"upsample {self.config.upsample})")
 
     @property
     def model_path(self) -> Path:
@@ -117,9 +127,7 @@ class SegObstructionDetector(PixelObstructionDetector):
     def probabilities(self, image_bgr: NDArray[np.uint8]) -> NDArray[np.float32]:
         """``(4, h, w)`` probability of each obstruction class (:data:`CLASSES`) at ``upsample`` × the
         network's output resolution, for one BGR frame ``(H, W, 3)`` uint8."""
-        logits = self.segmenter.logits(image_bgr)
-        e = np.exp(logits - logits.max(axis=0, keepdims=True))
-        p = np.tensordot(self._groups, e / e.sum(axis=0, keepdims=True), axes=1).astype(np.float32)
+        p = np.tensordot(self._groups, softmax(self.segmenter.logits(image_bgr)), axes=1).astype(np.float32)
         k = int(self.config.upsample)
         if k == 1:
             return p

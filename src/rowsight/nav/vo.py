@@ -51,6 +51,7 @@ from rowsight.nav.vo_ground import (
     refine_motion,
     tilted,
 )
+from rowsight.vision.indices import exg
 
 VOMode = Literal["ground", "paper"]
 Gray = NDArray[np.uint8]  # a grey image, (H, W) uint8
@@ -60,7 +61,7 @@ SCALE_GROUND = "ground plane"
 SCALE_NONE = "none (unit steps)"
 SCALE_PREDICTED = "constant velocity"
 SCALE_HELD = "held"
-#: Measured frames before the speed gate (``max_speed_change_mps``) acts, and rejections in a row after which
+#: Measured frames before the motion gate (``max_step_change_m``) acts, and rejections in a row after which
 #: it yields.
 GATE_AFTER = 3
 
@@ -92,6 +93,8 @@ class VOConfig:
     fuse_essential_rotation: bool = False
     essential_rotation_sd_deg: float = bounded(0.5, gt=0.0, le=30.0, unit="deg")
     reproj_threshold_px: float = bounded(2.0, gt=0.0, le=50.0, unit="px")
+    vegetation_exg: float = bounded(0.12, ge=0.0, le=2.0)
+    vegetation_margin_px: int = bounded(3, ge=0, le=50, unit="px")
     predict_tracks: bool = True
     max_refine_points: int = bounded(120, ge=10, le=5000)
     ground_feature_share: float = bounded(0.7, ge=0.0, le=1.0)
@@ -99,7 +102,7 @@ class VOConfig:
     motion_prior_sd_m: float = bounded(0.01, ge=0.0, le=10.0, unit="m")
     motion_prior_sd_deg: float = bounded(0.5, ge=0.0, le=90.0, unit="deg")
     equalize: bool = True
-    max_speed_change_mps: float = bounded(1.0, ge=0.0, le=100.0, unit="m/s")
+    max_step_change_m: float = bounded(0.1, ge=0.0, le=100.0, unit="m")
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -205,11 +208,20 @@ class MonocularVO:
               raising it follows harder accelerations.
             * ``equalize`` — contrast-limited histogram equalisation (CLAHE) of the grey image before
               detection and tracking (dark soil, dusk).
-            * ``max_speed_change_mps`` — a measured motion whose speed differs from the last measured one by
-              more than this between two frames is physically implausible (a rover does not gain 1 m/s in a
-              frame) and is treated as lost: the frame is predicted instead. The gate needs
-              :data:`GATE_AFTER` measured frames first, and yields after :data:`GATE_AFTER` rejections in a row
-              (the speed did change, or the last one was wrong). 0 disables it; lower rejects more.
+            * ``max_step_change_m`` — a measured motion whose translation differs from the last measured
+              frame's by more than this is implausible (a dropped stretch, a repeated or mislabelled frame, a
+              fit on a moving leaf) and is treated as lost: the frame is predicted instead. The limit is on the
+              step in metres, not on the speed, because the steps' noise is in metres whatever the frame rate
+              (a speed limit would reject most frames of a 60 fps camera); 0.1 m is a speed change of 1 m/s in
+              one frame at 10 fps. The gate needs :data:`GATE_AFTER` measured frames first, and yields after
+              :data:`GATE_AFTER` rejections in a row (the motion did change, or the last one was wrong).
+              0 disables it; lower rejects more.
+            * ``vegetation_exg`` / ``vegetation_margin_px`` — soil features are not detected on vegetation
+              (chromatic excess green ``2g − r − b`` above the threshold) nor within the margin of it: weeds,
+              leaves and stalks stand above the ground, so their rays meet the ground plane too far away and
+              read the motion too long (on the low-pitch tuning seeds 29 % of the soil inliers were on plants
+              and the scale came out 3.4 % long at worst; 0.7 % with the mask). 0 disables it; lowering it
+              excludes more (dry, yellow plants), raising it keeps greenish soil.
             * ``report_attitude`` — include the estimated body pitch and roll in ``T_world_robot`` (the
               position stays on the ground, ``z = 0``); ``False`` gives planar poses.
         camera: The calibrated forward camera (its image size must match the frames).
@@ -222,10 +234,10 @@ class MonocularVO:
         self._velocity = Pose2D.identity()  # last measured per-frame motion (constant-velocity prediction)
         self._measured = 0  # frames measured since the start (the speed gate's warm-up)
         self._gated = 0  # speed-gate rejections in a row
-        self._last_t_s: float | None = None
         self._paper_pose = Transform3D.identity()
         self._focal = 0.5 * (camera.intrinsics.fx_px + camera.intrinsics.fy_px)
         self._mask: NDArray[np.uint8] | None = None
+        self._image_bgr: NDArray[np.uint8] | None = None
         self._clahe = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8))
 
     def reset(self) -> None:
@@ -233,7 +245,6 @@ class MonocularVO:
         self._state = None
         self._velocity = Pose2D.identity()
         self._measured = self._gated = 0
-        self._last_t_s = None
         self._paper_pose = Transform3D.identity()
 
     # ------------------------------------------------------------------ public
@@ -249,6 +260,7 @@ class MonocularVO:
             raise InputError("image_bgr", "an (H, W, 3) uint8 BGR image", f"{img.dtype} {img.shape}")
         if img.shape[:2] != (h, w):
             raise InputError("image_bgr", f"the calibrated size {w}x{h} px", f"{img.shape[1]}x{img.shape[0]} px")
+        self._image_bgr = img
         gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
         if self.config.equalize:
             gray = self._clahe.apply(gray)
@@ -380,9 +392,9 @@ class MonocularVO:
         if n_in < cfg.min_ground_inliers:
             return self._lost(gray, pyr, t_s, f"too few ground inliers after refinement ({n_in})", n)
         motion = st.T_key_curr.inverse() @ mf.T_key_curr
-        jump = self._speed_jump_mps(motion, t_s)
+        jump = self._step_jump_m(motion)
         if jump is not None:
-            return self._lost(gray, pyr, t_s, f"implausible speed change ({jump:.2f} m/s in one frame)", n)
+            return self._lost(gray, pyr, t_s, f"implausible motion change ({jump:.3f} m from the last step)", n)
         self._velocity = motion
         st.T_key_curr, st.tilt = mf.T_key_curr, mf.tilt
         pose = st.T_world_key @ mf.T_key_curr
@@ -392,14 +404,13 @@ class MonocularVO:
         return self._step(pose, t_s, True, "", n, n_in, redetect, st.tilt)
 
     # ------------------------------------------------------------------ helpers
-    def _speed_jump_mps(self, motion: Pose2D, t_s: float) -> float | None:
-        """The speed change of *motion* (this frame's) over the last measured motion, m/s, when the gate
-        rejects it; ``None`` when it passes (and it is counted as measured)."""
-        limit = self.config.max_speed_change_mps
-        dt = None if self._last_t_s is None else float(t_s) - self._last_t_s
-        if limit > 0 and dt is not None and dt > 0 and self._measured >= GATE_AFTER and self._gated < GATE_AFTER:
+    def _step_jump_m(self, motion: Pose2D) -> float | None:
+        """How far *motion* (this frame's) is from the last measured one, metres, when the gate rejects it;
+        ``None`` when it passes (and it is counted as measured)."""
+        limit = self.config.max_step_change_m
+        if limit > 0 and self._measured >= GATE_AFTER and self._gated < GATE_AFTER:
             v = self._velocity
-            jump = math.hypot(motion.x_m - v.x_m, motion.y_m - v.y_m) / dt
+            jump = math.hypot(motion.x_m - v.x_m, motion.y_m - v.y_m)
             if jump > limit:
                 self._gated += 1
                 return jump
@@ -429,6 +440,15 @@ class MonocularVO:
             self._mask = (ok.reshape(k.height_px, k.width_px) * 255).astype(np.uint8)
         return self._mask
 
+    def _soil_mask(self, image_bgr: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """255 where the pixel is not vegetation (excess green ≤ ``vegetation_exg``, ``vegetation_margin_px``
+        away from it): plants stand above the ground, so their features would read too far away."""
+        veg = (exg(image_bgr) > self.config.vegetation_exg).astype(np.uint8)
+        m = self.config.vegetation_margin_px
+        if m > 0:
+            veg = cv2.dilate(veg, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * m + 1, 2 * m + 1)))
+        return ((1 - veg) * 255).astype(np.uint8)
+
     def _new_key(self, gray: NDArray[np.uint8], pyr: Gray, T_world_key: Pose2D,
                  tilt: tuple[float, float]) -> _Track:
         cfg, cam = self.config, self.camera
@@ -436,9 +456,12 @@ class MonocularVO:
         if cfg.mode == "ground" and cfg.ground_feature_share > 0:
             n_ground = round(cfg.max_features * cfg.ground_feature_share)
             mask = self._ground_mask()
+            off_mask = 255 - mask
+            if cfg.vegetation_exg > 0 and self._image_bgr is not None:
+                mask = cv2.bitwise_and(mask, self._soil_mask(self._image_bgr))
             on = detect_fast(gray, cfg.fast_threshold, n_ground, cfg.grid, min_threshold=lo, mask=mask)
             off = detect_fast(gray, cfg.fast_threshold, cfg.max_features - n_ground, cfg.grid, min_threshold=lo,
-                              mask=255 - mask)
+                              mask=off_mask)
             pts = np.vstack([on, off]).astype(np.float32)
         else:
             pts = detect_fast(gray, cfg.fast_threshold, cfg.max_features, cfg.grid, min_threshold=lo)
@@ -448,7 +471,6 @@ class MonocularVO:
 
     def _step(self, pose: Pose2D, t_s: float, ok: bool, reason: str, n: int, inliers: int, redetected: bool,
               tilt: tuple[float, float] = (0.0, 0.0), scale: str = SCALE_GROUND) -> VOStep:
-        self._last_t_s = float(t_s)
         T = Transform3D.from_pose2d(pose)
         if self.config.report_attitude:
             R = Rotation.from_euler("YX", list(tilt)).as_matrix()

@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from rowsight.core.errors import ConfigError
 from rowsight.nav.corridor_seg import CLASSES, INPUT_SIZE, OUTPUT_SIZE
 from rowsight.train.cropweed import format_seeds
 from rowsight.train.leaf import FrameRecipe, corridor_frames
@@ -42,6 +43,8 @@ from rowsight.train.model import require_torch
 
 #: Default training seeds (disjoint from the bench's report seeds 0–29 and tuning seeds 100–119).
 TRAIN_SEEDS = range(200, 260)
+#: Width of the rendered training frames (640x480), px.
+RENDER_WIDTH = 640
 #: Default cache of rendered training frames.
 CACHE = Path("/tmp/rowsight_corridor_seg")
 
@@ -56,24 +59,25 @@ def _frame_indices(rng: np.random.Generator, truth_in_row: NDArray[np.bool_], n:
     return sorted(int(i) for i in pick)
 
 
-def _save_pair(folder: Path, name: str, image_bgr: NDArray[np.uint8], labels: NDArray[np.uint8]
-               ) -> tuple[Path, Path]:
-    """Write a rendered frame as the network's input (reduced to :data:`INPUT_SIZE` with ``INTER_AREA``) and its
-    full-resolution labels; returns ``(input png, labels png)``."""
+def _save_pair(folder: Path, name: str, image_bgr: NDArray[np.uint8], labels: NDArray[np.uint8],
+               full: bool = False) -> tuple[Path, Path]:
+    """Write a rendered frame as the network's input (reduced to :data:`INPUT_SIZE` with ``INTER_AREA``, or at
+    full resolution when *full*) and its full-resolution labels; returns ``(input png, labels png)``."""
     a, b = folder / f"{name}.png", folder / f"{name}_labels.png"
-    cv2.imwrite(str(a), cv2.resize(image_bgr, INPUT_SIZE, interpolation=cv2.INTER_AREA))
+    cv2.imwrite(str(a), image_bgr if full else cv2.resize(image_bgr, INPUT_SIZE, interpolation=cv2.INTER_AREA))
     cv2.imwrite(str(b), labels)
     return a, b
 
 
 def render_frames(seeds: Sequence[int], frames_per_seed: int, cache: Path = CACHE,
-                  distance_m: float = 60.0) -> list[tuple[Path, Path]]:
-    """Render (or find in *cache*) *frames_per_seed* frames of each seed; returns ``(input png, labels png)``."""
+                  distance_m: float = 60.0, full: bool = False) -> list[tuple[Path, Path]]:
+    """Render (or find in *cache*) *frames_per_seed* frames of each seed; returns ``(input png, labels png)``
+    (the input at full resolution when *full*)."""
     from rowsight.sim.corridor import CorridorWorld, drive
 
     out = []
     for seed in seeds:
-        folder = Path(cache) / f"seed{seed}_n{frames_per_seed}"
+        folder = Path(cache) / f"seed{seed}_n{frames_per_seed}{'_full' if full else ''}"
         done = folder / "done.json"
         if done.is_file():
             names = json.loads(done.read_text())
@@ -86,13 +90,13 @@ def render_frames(seeds: Sequence[int], frames_per_seed: int, cache: Path = CACH
         idx = _frame_indices(np.random.default_rng([seed, 51]), in_row, frames_per_seed)
         for i in idx:
             f = world.render(path.poses[i], float(path.pitch_rad[i]), float(path.roll_rad[i]), noise_index=i)
-            out.append(_save_pair(folder, f"{i:05d}", f.image_bgr, f.labels))
+            out.append(_save_pair(folder, f"{i:05d}", f.image_bgr, f.labels, full))
         done.write_text(json.dumps(idx))
     return out
 
 
 def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameRecipe | None = None,
-                       leaf_cache: Path | None = None) -> list[tuple[Path, Path]]:
+                       leaf_cache: Path | None = None, full: bool = False) -> list[tuple[Path, Path]]:
     """The leaf-obstruction frames of *seeds* (:class:`rowsight.train.leaf.FrameRecipe`: random poses, poses
     before the blocking obstacle, drives past hanging leaves) as ``(input png, labels png)`` pairs in *cache*.
 
@@ -102,11 +106,12 @@ def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameR
         recipe: Which frames (default ``FrameRecipe()``: the forest's training frames).
         leaf_cache: The forest trainer's full-resolution frame cache to render into or reuse (``None``: render
             in memory).
+        full: Keep the inputs at full resolution (multi-scale training) instead of :data:`INPUT_SIZE`.
     """
     recipe = recipe or FrameRecipe()
     out: list[tuple[Path, Path]] = []
     for sd in seeds:
-        folder = Path(cache) / f"obstruction_seed{int(sd)}_{recipe.key()}"
+        folder = Path(cache) / f"obstruction_seed{int(sd)}_{recipe.key()}{'_full' if full else ''}"
         done = folder / "done.json"
         if done.is_file():
             n = int(json.loads(done.read_text())["frames"])
@@ -114,7 +119,7 @@ def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameR
             continue
         folder.mkdir(parents=True, exist_ok=True)
         frames = list(corridor_frames([int(sd)], recipe, leaf_cache))
-        out += [_save_pair(folder, f"{i:03d}", f.image_bgr, f.labels) for i, f in enumerate(frames)]
+        out += [_save_pair(folder, f"{i:03d}", f.image_bgr, f.labels, full) for i, f in enumerate(frames)]
         done.write_text(json.dumps({"frames": len(frames), "kinds": [f.kind for f in frames]}))
     return out
 
@@ -126,10 +131,24 @@ def label_shares(labels: NDArray[np.uint8], size: tuple[int, int] = OUTPUT_SIZE)
     return np.ascontiguousarray(shares.transpose(2, 0, 1))
 
 
-def load_frames(pairs: Sequence[tuple[Path, Path]]) -> tuple[NDArray[np.uint8], NDArray[np.float16]]:
-    """Inputs ``(N, H, W, 3)`` uint8 BGR and targets ``(N, C, h, w)`` float16 shares."""
-    imgs = np.stack([cv2.imread(str(a), cv2.IMREAD_COLOR) for a, _ in pairs])
-    tgts = np.stack([label_shares(cv2.imread(str(b), cv2.IMREAD_UNCHANGED)) for _, b in pairs]).astype(np.float16)
+def load_frames(pairs: Sequence[tuple[Path, Path]], input_size: tuple[int, int] | None = None
+                ) -> tuple[NDArray[np.uint8], NDArray[np.float16]]:
+    """Inputs ``(N, H, W, 3)`` uint8 BGR and targets ``(N, C, H / 2, W / 2)`` float16 shares.
+
+    Args:
+        pairs: ``(input png, labels png)`` pairs.
+        input_size: ``(W, H)`` the inputs are reduced to (``INTER_AREA``); ``None`` keeps them as stored.
+    """
+    def image(path: Path) -> NDArray[np.uint8]:
+        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if input_size is not None and img.shape[1::-1] != tuple(input_size):
+            img = cv2.resize(img, tuple(input_size), interpolation=cv2.INTER_AREA)
+        return img
+
+    imgs = np.stack([image(a) for a, _ in pairs])
+    size = (imgs.shape[2] // 2, imgs.shape[1] // 2)
+    tgts = np.stack([label_shares(cv2.imread(str(b), cv2.IMREAD_UNCHANGED), size)
+                     for _, b in pairs]).astype(np.float16)
     return imgs, tgts
 
 
@@ -138,9 +157,15 @@ CROP = (144, 192)
 
 
 def augment(img: NDArray[np.uint8], tgt: NDArray[np.float32], rng: np.random.Generator,
-            crop: tuple[int, int] | None = CROP) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+            crop: tuple[int, int] | None = CROP, width_px: int | None = None
+            ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """One randomly cropped, re-lit, re-coloured, noised (maybe blurred, mirrored) copy: ``(3, h, w)`` float
-    0–255 and its ``(C, h / 2, w / 2)`` targets."""
+    0–255 and its ``(C, h / 2, w / 2)`` targets; reduced first to *width_px* wide (same aspect, ``INTER_AREA``,
+    the targets with it) when given."""
+    if width_px is not None and width_px != img.shape[1]:
+        h = 2 * round(img.shape[0] * width_px / img.shape[1] / 2)
+        img = cv2.resize(img, (width_px, h), interpolation=cv2.INTER_AREA)
+        tgt = np.stack([cv2.resize(c, (width_px // 2, h // 2), interpolation=cv2.INTER_AREA) for c in tgt])
     if crop is not None:
         ch, cw = crop
         y0 = 2 * int(rng.integers(0, (img.shape[0] - ch) // 2 + 1))
@@ -210,13 +235,18 @@ def build_segmenter(width: int = 12) -> Any:
 
 
 def _epoch(net: Any, opt: Any, sched: Any, imgs: NDArray, tgts: NDArray, rng: np.random.Generator,
-           batch: int, class_w: Any) -> float:
+           batch: int, class_w: Any, input_widths: tuple[int, int] | None = None) -> float:
     torch = require_torch()
     net.train()
     order = rng.permutation(len(imgs))
     total, n = 0.0, 0
+
+    def width() -> int | None:
+        return None if input_widths is None else 2 * int(rng.integers(input_widths[0] // 2, input_widths[1] // 2 + 1))
+
     for k in range(0, len(order) - batch + 1, batch):
-        xs, ts = zip(*(augment(imgs[i], tgts[i].astype(np.float32), rng) for i in order[k:k + batch]), strict=True)
+        xs, ts = zip(*(augment(imgs[i], tgts[i].astype(np.float32), rng, width_px=width())
+                       for i in order[k:k + batch]), strict=True)
         x, t = torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ts))
         logp = torch.log_softmax(net(x), dim=1)
         loss = -(t * logp * class_w[None, :, None, None]).sum(dim=1).mean()
@@ -247,9 +277,10 @@ def pixel_accuracy(net: Any, imgs: NDArray, tgts: NDArray) -> dict[str, float]:
             "stalk_precision": s_tp / max(1, s_pred)}
 
 
-def export_segmenter(net: Any, out: Path, provenance: dict[str, Any]) -> Path:
+def export_segmenter(net: Any, out: Path, provenance: dict[str, Any],
+                     input_size: tuple[int, int] = INPUT_SIZE) -> Path:
     """Write *net* as ONNX (input ``image`` ``(1, 3, H, W)`` float BGR 0–255, output ``logits``) with metadata,
-    and the metadata as JSON beside it (``.json``)."""
+    and the metadata as JSON beside it (``.json``); *input_size* ``(W, H)`` is the size it runs at by default."""
     torch = require_torch()
     import onnx
 
@@ -264,7 +295,8 @@ def export_segmenter(net: Any, out: Path, provenance: dict[str, Any]) -> Path:
                           output_names=["logits"], opset_version=17, dynamo=False,
                           dynamic_axes={"image": {2: "height", 3: "width"}, "logits": {2: "h", 3: "w"}})
     m = onnx.load(str(tmp))
-    meta = {"classes": list(CLASSES), "input_size": list(INPUT_SIZE), "output_size": list(OUTPUT_SIZE),
+    meta = {"classes": list(CLASSES), "input_size": list(input_size),
+            "output_size": [input_size[0] // 2, input_size[1] // 2],
             "input": "BGR float 0-255, the frame reduced with INTER_AREA", **provenance}
     del m.metadata_props[:]
     m.metadata_props.add(key="rowsight", value=json.dumps(meta, sort_keys=True))
@@ -273,6 +305,12 @@ def export_segmenter(net: Any, out: Path, provenance: dict[str, Any]) -> Path:
     meta["bytes"] = out.stat().st_size
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
     return out
+
+
+def _run_size(input_widths: tuple[int, int]) -> tuple[int, int]:
+    """``(W, H)`` a multi-scale model runs at by default: the middle of *input_widths*, to 16 px."""
+    w = 16 * round((input_widths[0] + input_widths[1]) / 2 / 16)
+    return w, 2 * round(INPUT_SIZE[1] * w / INPUT_SIZE[0] / 2)
 
 
 #: Frames of the extra obstacle seeds (``obstacle_seeds``): every seed has an obstacle, 8 poses before it.
@@ -285,7 +323,7 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
                        stalk_weight: float = 2.0, cache: Path = CACHE, threads: int = 1, seed: int = 0,
                        with_obstruction_frames: bool = False, obstacle_weight: float = 1.0,
                        obstacle_seeds: Sequence[int] = (), leaf_cache: Path | None = None,
-                       command: str | None = None) -> dict:
+                       input_widths: tuple[int, int] | None = None, command: str | None = None) -> dict:
     """Render (cached), train and export the corridor segmenter; returns what was done and measured.
 
     Args:
@@ -310,6 +348,11 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
             corridor: :data:`OBSTACLE_RECIPE`), whose frames before it are added: a thin lodged stalk is
             otherwise seen too rarely to be learnt.
         leaf_cache: The forest trainer's frame cache to reuse for those frames (``None``: render them).
+        input_widths: ``(min, max)`` input widths, px, to train at (multi-scale): the frames are kept at full
+            resolution and each sample is reduced to a width drawn between them, so that the network runs
+            at any width between (and wider resolves the thin far soil between stalks). The model then runs at
+            the middle width (rounded to 16 px) by default (its metadata's ``input_size``). ``None``: every
+            frame at :data:`INPUT_SIZE`.
         command: The command line that trained it (recorded in the model's metadata).
 
     Returns:
@@ -319,11 +362,16 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
     torch.set_num_threads(int(threads))
     torch.manual_seed(seed)
     t0 = time.perf_counter()
-    pairs = render_frames(list(seeds), frames_per_seed, cache)
+    full = input_widths is not None
+    if full and not (CROP[1] <= input_widths[0] <= input_widths[1] <= RENDER_WIDTH):
+        raise ConfigError(f"input_widths: expected (min, max) px with {CROP[1]} <= min <= max <= {RENDER_WIDTH} "
+                          f"(the rendered frames' width), got {input_widths!r}")
+    run_size = INPUT_SIZE if not full else _run_size(input_widths)
+    pairs = render_frames(list(seeds), frames_per_seed, cache, full=full)
     if with_obstruction_frames:
-        pairs += obstruction_frames(list(seeds), cache, leaf_cache=leaf_cache)
+        pairs += obstruction_frames(list(seeds), cache, leaf_cache=leaf_cache, full=full)
     if len(obstacle_seeds):
-        pairs += obstruction_frames(list(obstacle_seeds), cache, OBSTACLE_RECIPE)
+        pairs += obstruction_frames(list(obstacle_seeds), cache, OBSTACLE_RECIPE, full=full)
     imgs, tgts = load_frames(pairs)
     t_data = time.perf_counter() - t0
     net = build_segmenter(width)
@@ -334,10 +382,10 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
     class_w[CLASSES.index("stalk")] = stalk_weight
     class_w[CLASSES.index("obstacle")] = obstacle_weight
     rng = np.random.default_rng(seed)
-    losses = [_epoch(net, opt, sched, imgs, tgts, rng, batch, class_w) for _ in range(epochs)]
+    losses = [_epoch(net, opt, sched, imgs, tgts, rng, batch, class_w, input_widths) for _ in range(epochs)]
     val: dict[str, float] = {}
     if val_seeds is not None:
-        vi, vt = load_frames(render_frames(list(val_seeds), 4, cache))
+        vi, vt = load_frames(render_frames(list(val_seeds), 4, cache, full=full), run_size)
         val = pixel_accuracy(net, vi, vt)
     seconds = time.perf_counter() - t0
     n_par = int(sum(p.numel() for p in net.parameters()))
@@ -345,11 +393,12 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
             "frames": len(imgs), "epochs": epochs, "width": width, "stalk_weight": stalk_weight, "lr": lr,
             "obstruction_frames": bool(with_obstruction_frames), "obstacle_weight": obstacle_weight,
             "obstacle_seeds": format_seeds(obstacle_seeds, one_as_range=True),
+            **({"input_widths": list(input_widths)} if full else {}),
             **({"command": command} if command else {}),
             "batch": batch, "parameters": n_par, "final_loss": round(losses[-1], 4),
             "validation": {k: round(v, 4) for k, v in val.items()}, "train_seconds": round(seconds, 1),
             "torch": str(torch.__version__)}
-    export_segmenter(net, Path(out), prov)
+    export_segmenter(net, Path(out), prov, run_size)
     return {"out": str(out), "seeds": prov["seeds"], "frames": len(imgs), "epochs": epochs,
             "seconds": seconds, "data_seconds": t_data, "loss": losses, "parameters": n_par, "validation": val,
             "loss_per_epoch": [round(v, 4) for v in losses], "lr_final": float(sched.get_last_lr()[0]),
