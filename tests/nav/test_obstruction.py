@@ -133,7 +133,8 @@ def test_result_contract_on_a_rendered_frame(detector, frames):
     image, labels, camera = frames["blocked"]
     r = detector.detect(image, camera)
     h, w = r.class_map.shape
-    want_w = 320 if isinstance(detector, SegObstructionDetector) else detector.segmentation.work_width_px
+    want_w = (detector.config.input_width_px if isinstance(detector, SegObstructionDetector)  # half, upsampled 2x
+              else detector.segmentation.work_width_px)
     assert w == want_w and abs(h - w * 3 / 4) <= 1
     assert r.full_class_map().shape == labels.shape and r.image_size == (640, 480)
     assert set(r.fractions) == set(CLASSES) and sum(r.fractions.values()) == pytest.approx(1.0)
@@ -195,9 +196,11 @@ def test_segnet_probabilities_sum_the_simulator_classes(frames):
     cmap, top = plain.classify(image)
     assert cmap.dtype == np.uint8 and np.array_equal(cmap, np.argmax(p, axis=0))
     np.testing.assert_allclose(top, p.max(axis=0), atol=1e-6)
-    assert p.shape[2] == det.segmenter.info["input_size"][0] // 2  # by default, the width it was trained at
-    wide = SegObstructionDetector(upsample=1, input_width_px=400).probabilities(image)
-    assert wide.shape[1:] == (150, 200)  # any width: the network is fully convolutional
+    assert p.shape[2] == det.config.input_width_px // 2  # the network's output is half its input
+    at_meta = SegObstructionDetector(upsample=1, input_width_px=0).probabilities(image)
+    assert at_meta.shape[2] == det.segmenter.info["input_size"][0] // 2  # 0: the width in its metadata
+    other = SegObstructionDetector(upsample=1, input_width_px=352).probabilities(image)
+    assert other.shape[1:] == (132, 176)  # any width: the network is fully convolutional
     strict, _ = SegObstructionDetector(upsample=1, obstacle_min_probability=0.99).classify(image)
     ob = CLASSES.index("obstacle")
     assert (strict == ob).sum() < (cmap == ob).sum()  # unsure obstacle pixels fall to their next class

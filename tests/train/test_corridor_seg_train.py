@@ -26,6 +26,16 @@ def test_training_seeds_are_off_the_bench_seeds() -> None:
     assert not set(TRAIN_SEEDS) & (set(range(0, 30)) | set(range(100, 120)))
 
 
+@pytest.mark.parametrize("size", [OUTPUT_SIZE, (200, 150), (128, 96)])
+def test_label_shares_at_any_output_size(size: tuple[int, int]) -> None:
+    labels = np.zeros((480, 640), np.uint8)
+    labels[:, 320:] = CLASSES.index("stalk")
+    s = label_shares(labels, size)
+    assert s.shape == (len(CLASSES), size[1], size[0])
+    np.testing.assert_allclose(s.sum(axis=0), 1.0, atol=1e-5)
+    assert s[CLASSES.index("stalk")].mean() == pytest.approx(0.5, abs=1e-5)
+
+
 def test_label_shares_are_area_fractions() -> None:
     labels = np.zeros((480, 640), np.uint8)
     labels[:, 1::4] = CLASSES.index("stalk")  # one column in four
@@ -125,7 +135,7 @@ def test_tiny_obstruction_training_adds_obstacle_frames_and_runs_as_segnet(tmp_p
     assert r["ok"] and r["frames"] == 1 + OBSTACLE_RECIPE.random_frames + OBSTACLE_RECIPE.obstacle_frames
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["obstacle_seeds"] == "402-402" and meta["obstacle_weight"] == 3.0 and meta["command"] == "test"
-    det = SegObstructionDetector(out, upsample=1)
+    det = SegObstructionDetector(out, upsample=1, input_width_px=0)  # at the width it was trained at
     res = det.detect(np.full((480, 640, 3), 100, np.uint8))
     assert res.class_map.shape == (120, 160) and res.decision in ("clear", "leaf", "blocked")
 
@@ -139,11 +149,12 @@ def test_tiny_multi_scale_training_runs_at_the_middle_width(tmp_path) -> None:
 
     out = tmp_path / "ms.onnx"
     r = train_corridor_seg(out, seeds=range(300, 301), epochs=1, frames_per_seed=1, batch=1, width=4,
-                           cache=tmp_path / "cache", input_widths=(224, 288), command="test")
-    assert r["ok"] and r["frames"] == 1
+                           cache=tmp_path / "cache", input_widths=(208, 240), val_seeds=[301], command="test")
+    # validated at the middle width, 224 x 168: a height the network's input is padded to 176 for
+    assert r["ok"] and r["frames"] == 1 and 0.0 <= r["validation"]["pixel_accuracy"] <= 1.0
     stored = next((tmp_path / "cache").glob("seed300_n1_full/*[0-9].png"))
     assert cv2.imread(str(stored)).shape[:2] == (480, 640)  # kept at full resolution
     meta = json.loads(out.with_suffix(".json").read_text())
-    assert meta["input_size"] == [256, 192] and meta["input_widths"] == [224, 288]
-    res = SegObstructionDetector(out, upsample=1).detect(np.full((480, 640, 3), 100, np.uint8))
-    assert res.class_map.shape == (96, 128)
+    assert meta["input_size"] == [224, 168] and meta["input_widths"] == [208, 240]
+    res = SegObstructionDetector(out, upsample=1, input_width_px=0).detect(np.full((480, 640, 3), 100, np.uint8))
+    assert res.class_map.shape == (84, 112)

@@ -52,11 +52,11 @@ def shipped_seg_model() -> Path | None:
 class SegObstructionConfig(ObstructionRegionConfig):
     """Configuration of :class:`SegObstructionDetector` (fields mirror its constructor; see there)."""
 
-    blocked_span: float = bounded(0.8, gt=0.0, le=1.0)
+    blocked_span: float = bounded(0.6, gt=0.0, le=1.0)
     leaf_fraction: float = bounded(0.55, gt=0.0, le=1.0)
     upsample: int = bounded(2, ge=1, le=8)
     obstacle_min_probability: float = bounded(0.5, ge=0.0, le=1.0)
-    input_width_px: int = bounded(0, ge=0, le=4096, unit="px")
+    input_width_px: int = bounded(480, ge=0, le=4096, unit="px")
 
 
 class SegObstructionDetector(PixelObstructionDetector):
@@ -72,23 +72,25 @@ class SegObstructionDetector(PixelObstructionDetector):
             blocked whatever its area (a thin stalk lodged across the corridor). Lower finds more lodged stalks
             that are seen in part, and stops more often on straw bands taken for one.
         leaf_fraction: Leaf share of the region that makes the call "leaf" instead of "clear".
-
-    The defaults of ``blocked_span``, ``leaf_fraction`` and ``obstacle_min_probability`` were chosen on corridor
-    seeds 100-119 (the decisions against the rule applied to the rendered labels, with "clear" right on at least
-    98 % of frames, since a false stop ends a drive).
         threads: ONNX Runtime threads.
         upsample: Factor the class probabilities are upsampled by (bilinear) before the argmax: finer class
             borders; 1 keeps the network's output resolution (cheapest).
         obstacle_min_probability: A pixel is *obstacle* only where that probability reaches this (else its
             next most likely class). Higher stops less often on straw and shadows and misses more thin lodged
             stalks; 0 is the plain argmax.
-        input_width_px: Width the frame is reduced to before the network (height in proportion); 0 keeps the
-            width the model was trained at (its metadata's ``input_size``, 320 px for the shipped one). The
-            network is fully convolutional and runs at any width, and wider resolves the thin far soil between
-            the stalks, but a network trained at one scale generalises unevenly to another: at 400 px the
-            tuning seeds 100-119 gained on average (per-pixel accuracy 0.936 → 0.943, worst 0.889 → 0.905),
-            while on the report seeds one look fell from 0.959 to 0.901 (its soil texture read as straw at the
-            new scale), so the default stays the trained width. Time grows with the square of the width.
+        input_width_px: Width the frame is reduced to before the network (height in proportion); 0 runs it at
+            the width in its metadata (``input_size``). The network is fully convolutional; the shipped one was
+            trained at widths 320-480 px (``rowsight train corridor-seg --input-widths 320-480``), and on the
+            tuning seeds 100-119 every look gained with the width (per-pixel accuracy, worst / mean: 0.879 /
+            0.929 at 320 px, 0.896 / 0.938 at 400, 0.908 / 0.944 at 480), since a wider input resolves the thin
+            far soil between the stalks and the thin leaves on the ground. Time grows with the square of the
+            width. (A model trained at one width alone generalises unevenly to another: the earlier one, run
+            at 400 px instead of its 320, lost 6 points on one look.)
+
+    The defaults of ``blocked_span``, ``leaf_fraction`` and ``obstacle_min_probability`` were chosen on corridor
+    seeds 100-119 at the 480 px input (the decisions against the rule applied to the rendered labels, the best
+    worst-class agreement with "clear" right on at least 98 % of frames, since a false stop ends a drive:
+    clear 0.98, leaf 0.89, blocked 0.84).
 
     Raises:
         ConfigError: A parameter out of its bounds.
@@ -97,9 +99,9 @@ class SegObstructionDetector(PixelObstructionDetector):
 
     def __init__(self, model: str | Path | None = None, roi_near_m: float = 0.6, roi_far_m: float = 1.8,
                  roi_half_width_m: float = 0.2, roi_height_m: float = 0.3, roi_u_frac: Pair = (0.3, 0.7),
-                 roi_v_frac: Pair = (0.45, 1.0), blocked_fraction: float = 0.2, blocked_span: float = 0.8,
+                 roi_v_frac: Pair = (0.45, 1.0), blocked_fraction: float = 0.2, blocked_span: float = 0.6,
                  leaf_fraction: float = 0.55, threads: int = 1, upsample: int = 2,
-                 obstacle_min_probability: float = 0.5, input_width_px: int = 0) -> None:
+                 obstacle_min_probability: float = 0.5, input_width_px: int = 480) -> None:
         self.config = SegObstructionConfig(
             None if model is None else str(model), roi_near_m, roi_far_m, roi_half_width_m, roi_height_m,
             tuple(roi_u_frac), tuple(roi_v_frac), blocked_fraction, blocked_span,  # type: ignore[arg-type]

@@ -126,9 +126,9 @@ def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameR
 
 def label_shares(labels: NDArray[np.uint8], size: tuple[int, int] = OUTPUT_SIZE) -> NDArray[np.float32]:
     """``(C, h, w)`` share of each class among the label pixels each output pixel covers (area average)."""
-    onehot = (labels[..., None] == np.arange(len(CLASSES), dtype=np.uint8)).astype(np.float32)
-    shares = cv2.resize(onehot, size, interpolation=cv2.INTER_AREA)
-    return np.ascontiguousarray(shares.transpose(2, 0, 1))
+    # one plane at a time: OpenCV's area resampling takes at most 4 channels at a non-integer scale
+    return np.stack([cv2.resize((labels == c).astype(np.float32), size, interpolation=cv2.INTER_AREA)
+                     for c in range(len(CLASSES))])
 
 
 def load_frames(pairs: Sequence[tuple[Path, Path]], input_size: tuple[int, int] | None = None
@@ -265,8 +265,10 @@ def pixel_accuracy(net: Any, imgs: NDArray, tgts: NDArray) -> dict[str, float]:
     hit = tot = s_tp = s_true = s_pred = 0
     with torch.no_grad():
         for k in range(0, len(imgs), 8):
-            x = torch.from_numpy(imgs[k:k + 8].astype(np.float32).transpose(0, 3, 1, 2).copy())
-            pred = net(x).argmax(1).numpy()
+            x = imgs[k:k + 8].astype(np.float32).transpose(0, 3, 1, 2)
+            h = x.shape[2]
+            x = np.pad(x, ((0, 0), (0, 0), (0, (-h) % 16), (0, 0)), mode="edge")  # as the segmenter pads
+            pred = net(torch.from_numpy(np.ascontiguousarray(x))).argmax(1).numpy()[:, :h // 2]
             truth = tgts[k:k + 8].astype(np.float32).argmax(1)
             hit += int((pred == truth).sum())
             tot += truth.size
@@ -383,21 +385,27 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
     class_w[CLASSES.index("obstacle")] = obstacle_weight
     rng = np.random.default_rng(seed)
     losses = [_epoch(net, opt, sched, imgs, tgts, rng, batch, class_w, input_widths) for _ in range(epochs)]
+    n_par = int(sum(p.numel() for p in net.parameters()))
+
+    def provenance(val: dict[str, float], seconds: float) -> dict[str, Any]:
+        return {"seeds": format_seeds(seeds, one_as_range=True),
+                "frames": len(imgs), "epochs": epochs, "width": width, "stalk_weight": stalk_weight, "lr": lr,
+                "obstruction_frames": bool(with_obstruction_frames), "obstacle_weight": obstacle_weight,
+                "obstacle_seeds": format_seeds(obstacle_seeds, one_as_range=True),
+                **({"input_widths": list(input_widths)} if full else {}),
+                **({"command": command} if command else {}),
+                "batch": batch, "parameters": n_par, "final_loss": round(losses[-1], 4),
+                "validation": {k: round(v, 4) for k, v in val.items()}, "train_seconds": round(seconds, 1),
+                "torch": str(torch.__version__)}
+
+    # written before the validation too: a failure there must not lose the trained network
+    export_segmenter(net, Path(out), provenance({}, time.perf_counter() - t0), run_size)
     val: dict[str, float] = {}
     if val_seeds is not None:
         vi, vt = load_frames(render_frames(list(val_seeds), 4, cache, full=full), run_size)
         val = pixel_accuracy(net, vi, vt)
     seconds = time.perf_counter() - t0
-    n_par = int(sum(p.numel() for p in net.parameters()))
-    prov = {"seeds": format_seeds(seeds, one_as_range=True),
-            "frames": len(imgs), "epochs": epochs, "width": width, "stalk_weight": stalk_weight, "lr": lr,
-            "obstruction_frames": bool(with_obstruction_frames), "obstacle_weight": obstacle_weight,
-            "obstacle_seeds": format_seeds(obstacle_seeds, one_as_range=True),
-            **({"input_widths": list(input_widths)} if full else {}),
-            **({"command": command} if command else {}),
-            "batch": batch, "parameters": n_par, "final_loss": round(losses[-1], 4),
-            "validation": {k: round(v, 4) for k, v in val.items()}, "train_seconds": round(seconds, 1),
-            "torch": str(torch.__version__)}
+    prov = provenance(val, seconds)
     export_segmenter(net, Path(out), prov, run_size)
     return {"out": str(out), "seeds": prov["seeds"], "frames": len(imgs), "epochs": epochs,
             "seconds": seconds, "data_seconds": t_data, "loss": losses, "parameters": n_par, "validation": val,
