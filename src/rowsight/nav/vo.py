@@ -232,8 +232,8 @@ class MonocularVO:
         self.camera = camera
         self._state: _Track | None = None
         self._velocity = Pose2D.identity()  # last measured per-frame motion (constant-velocity prediction)
-        self._measured = 0  # frames measured since the start (the speed gate's warm-up)
-        self._gated = 0  # speed-gate rejections in a row
+        self._measured = 0  # frames measured since the start (the motion gate's warm-up)
+        self._gated = 0  # motion-gate rejections in a row
         self._paper_pose = Transform3D.identity()
         self._focal = 0.5 * (camera.intrinsics.fx_px + camera.intrinsics.fy_px)
         self._mask: NDArray[np.uint8] | None = None

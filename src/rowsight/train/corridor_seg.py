@@ -43,8 +43,6 @@ from rowsight.train.model import require_torch
 
 #: Default training seeds (disjoint from the bench's report seeds 0–29 and tuning seeds 100–119).
 TRAIN_SEEDS = range(200, 260)
-#: Width of the rendered training frames (640x480), px.
-RENDER_WIDTH = 640
 #: Default cache of rendered training frames.
 CACHE = Path("/tmp/rowsight_corridor_seg")
 
@@ -365,9 +363,13 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
     torch.manual_seed(seed)
     t0 = time.perf_counter()
     full = input_widths is not None
-    if full and not (CROP[1] <= input_widths[0] <= input_widths[1] <= RENDER_WIDTH):
-        raise ConfigError(f"input_widths: expected (min, max) px with {CROP[1]} <= min <= max <= {RENDER_WIDTH} "
-                          f"(the rendered frames' width), got {input_widths!r}")
+    if full:
+        from rowsight.sim.corridor import CorridorConfig
+
+        frame_w = CorridorConfig().width_px  # the frames are rendered at the corridor's default size
+        if not CROP[1] <= input_widths[0] <= input_widths[1] <= frame_w:
+            raise ConfigError(f"input_widths: expected (min, max) px with {CROP[1]} <= min <= max <= {frame_w} "
+                              f"(the rendered frames' width), got {input_widths!r}")
     run_size = INPUT_SIZE if not full else _run_size(input_widths)
     pairs = render_frames(list(seeds), frames_per_seed, cache, full=full)
     if with_obstruction_frames:
