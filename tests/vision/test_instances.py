@@ -145,6 +145,16 @@ def test_each_parameter_moves_the_decision(kwargs: dict[str, float], count: int)
     assert len(split_touching(discs((60, 70, 30), (110, 70, 30)), **{**PARAMS, **kwargs})) == count
 
 
+@pytest.mark.parametrize("centre_gap_px", [48, 52])
+def test_a_small_peak_window_keeps_the_seed_of_a_small_plant_beside_a_big_one(centre_gap_px: int) -> None:
+    # a 14 px plant 48-52 px from a 40 px one: within the 30 px window of its centre the big plant is deeper,
+    # so the full window drops its seed; a 3 px window keeps it, and the neck test then splits them
+    mask = discs((60, 70, 40), (60 + centre_gap_px, 70, 14), w=200)
+    params = {"min_distance_px": 30.0, "min_peak_px": 6.0, "neck_ratio": 0.8}
+    assert len(split_touching(mask, **params)) == 1
+    assert len(split_touching(mask, **params, peak_window_px=3.0)) == 2
+
+
 def test_precomputed_distance_gives_the_same_result() -> None:
     mask = discs((40, 70, 28), (90, 70, 28), (140, 70, 28))
     a = split_touching(mask, **PARAMS)
@@ -176,3 +186,20 @@ def test_bad_parameters_are_refused(kwargs: dict[str, float]) -> None:
 def test_non_2d_mask_is_refused() -> None:
     with pytest.raises(InputError):
         split_touching(np.zeros((4, 4, 3), bool), **PARAMS)
+
+
+def test_split_stats_match_the_labels_with_corner_joined_pixels() -> None:
+    # two touching discs, and a pixel chain joined to the left disc by corners only (8-connected)
+    mask = discs((60, 70, 30), (110, 70, 30))
+    top = int(np.flatnonzero(mask[:, 60])[0])  # the left disc's top pixel
+    for k in range(1, 12):
+        mask[top - k, 60 - k] = True
+    assert not mask[top - 1, 60] and not mask[top, 59]  # the chain's first pixel touches the disc by a corner
+    inst = split_touching(mask, **PARAMS)
+    assert len(inst) == 2
+    lab = np.asarray(inst.labels)
+    assert not (mask & (lab == 0)).any()
+    for i in range(len(inst)):
+        ys, xs = np.nonzero(lab == i + 1)
+        assert inst.areas_px[i] == len(xs)
+        np.testing.assert_array_equal(inst.xyxy[i], [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rowsight.core.errors import InputError
-from rowsight.vision.topview import largest_part_per_label, topview_instances
+from rowsight.vision.topview import canopy_height_model, largest_part_per_label, topview_instances
 
 
 def disc_points(cx: float, cy: float, r: float, spacing: float = 0.003) -> np.ndarray:
@@ -56,3 +56,47 @@ def test_largest_part_per_label() -> None:
     out = largest_part_per_label(lab, 2)
     assert np.all(out[15:17, 15:17] == 0)
     assert (out == 1).sum() > 30 and (out == 2).sum() > 20
+
+
+def canopy(plants: list[tuple[float, float, float, float]], profile: str = "dome") -> tuple[np.ndarray, np.ndarray]:
+    """Points of discs ``(cx, cy, r, top_m)`` and their heights above the soil: a dome (highest at the centre)
+    or a cup (a ring of upturned leaves around a low centre); where canopies overlap the higher one is seen."""
+    pts = np.vstack([disc_points(cx, cy, r) for cx, cy, r, _ in plants])
+    h = np.zeros(len(pts))
+    for cx, cy, r, top in plants:
+        d = np.clip(np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) / r, 0, 1)
+        h = np.maximum(h, top * ((1 - d ** 2) if profile == "dome" else np.sin(np.pi * d)) * (d < 1))
+    return pts, h
+
+
+@pytest.mark.parametrize(("small_x", "profile"), [(0.26, "dome"), (0.27, "dome"), (0.27, "cup")])
+def test_heights_split_a_small_plant_overlapping_a_big_one(small_x: float, profile: str) -> None:
+    # the outline of a 20 cm plant overlapping a 12 cm one has no neck (one instance without heights), but
+    # their leaf tips meet low: the core above 2 cm has a waist, and the small plant's seed survives a
+    # small peak window
+    pts, h = canopy([(0.0, 0.0, 0.2, 0.15), (small_x, 0.0, 0.12, 0.06)], profile)
+    assert topview_instances(pts, cell_m=0.01).n == 1
+    assert topview_instances(pts, cell_m=0.01, height_m=h, height_neck_ratio=0.9).n == 1  # seed suppressed
+    tv = topview_instances(pts, cell_m=0.01, height_m=h, height_neck_ratio=0.9, peak_window_m=0.03)
+    assert tv.n == 2
+    big, small = np.hypot(*pts.T) < 0.1, np.hypot(pts[:, 0] - small_x, pts[:, 1]) < 0.06
+    assert len(set(tv.point_labels[big])) == 1 and len(set(tv.point_labels[small])) == 1
+    assert tv.point_labels[big][0] != tv.point_labels[small][0]
+
+
+@pytest.mark.parametrize("profile", ["dome", "cup"])
+def test_heights_keep_one_plant_whole(profile: str) -> None:
+    pts, h = canopy([(0.0, 0.0, 0.22, 0.16)], profile)  # a cup's low centre is a hole of the core, filled
+    assert topview_instances(pts, cell_m=0.01, height_m=h, height_neck_ratio=0.9, peak_window_m=0.03).n == 1
+
+
+def test_heights_of_the_wrong_shape_are_refused() -> None:
+    with pytest.raises(InputError, match="heights"):
+        topview_instances(disc_points(0.0, 0.0, 0.1), height_m=np.zeros(3), height_neck_ratio=0.9)
+
+
+def test_canopy_height_model_fills_empty_cells() -> None:
+    flat = np.array([0, 2, 4, 6, 8])  # every other cell of a 3x3 grid
+    chm = canopy_height_model(flat, np.full(5, 0.1), (3, 3), sigma_cells=1.0)
+    assert chm.shape == (3, 3) and np.allclose(chm, 0.1)
+    assert canopy_height_model(flat, np.full(5, 0.1), (3, 3), sigma_cells=0.0)[0, 1] == 0.0

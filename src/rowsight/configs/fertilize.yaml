@@ -28,8 +28,13 @@ characterizer:
   topview_cell_m: 0.01
   topview_close_m: 0.015
   topview_fill_steps: 2
+  topview_height_neck_ratio: 0.9
+  topview_core_height_m: 0.02
+  topview_height_sigma_m: 0.01
+  topview_peak_window_m: 0.03
+  topview_core_min_peak_m: 0.045
   drop_border_plants: true
-  border_margin_px: 1
+  border_margin_px: 0
   occ_reach_px: 2
   occ_depth_m: 0.02
   occ_gain: 0.0

@@ -19,7 +19,9 @@ vectorised, with the geometry done through the camera model (never in pixels):
    ``(x, y)``, the occupied ``topview_cell_m`` cells are closed (``topview_close_m``), opened at ``core_open_m``
    (thin weed leaves go) and split at their necks; each pixel takes its cell's plant, keeps only its label's
    largest image part, and pixels left without one join a neighbour (``topview_fill_steps``). A plant hidden
-   in part behind a taller one is then its own instance, which the image split could not see.
+   in part behind a taller one is then its own instance, which the image split could not see. Canopies that
+   overlap so far that the top view has no neck are split again at the necks of their *cores*, the canopy
+   above ``topview_core_height_m`` over the soil plane fitted to the depth (``topview_height_neck_ratio``).
 3. **Outline at full resolution**, for every plant at once (:mod:`rowsight.detect.characterize_frame`): the
    working labels are grown by the reach of the core opening over unlabelled pixels, carried up (nearest) and
    kept on the full-resolution mask; the pixels of a label with a 4-neighbour of another value are its outline
@@ -133,9 +135,23 @@ class CharacterizerConfig:
         topview_cell_m: With depth: cell of the top-view split, metres (0: split in the image as without depth).
         topview_close_m: Closing of the top-view occupancy (fills the sampling gaps of far pixels), metres.
         topview_fill_steps: 5x5 dilations that give unlabelled mask pixels (no depth) a neighbour's label.
+        topview_height_neck_ratio: With depth: neck test of the second top-view split, on each plant's core
+            (the canopy at least ``topview_core_height_m`` above the fitted soil; :mod:`rowsight.vision.topview`).
+            Raising it splits overlapping canopies sooner and cuts partly hidden plants in two more often; 0 off.
+            The defaults of the ``topview_*`` height split and ``border_margin_px`` were chosen on simulator
+            tuning seeds 100–111 (class accuracy, worst seed, 0.943 → 0.967; radius error, worst seed, 1.38 →
+            1.42 %): most plants missed were a big plant merged with a small or cut neighbour, and plants
+            within 2–4 px of the image border (complete, but cut by a 1-px working-resolution margin).
+        topview_core_height_m: Least canopy height of the core, metres.
+        topview_core_min_peak_m: Least inscribed radius of a core's seed, metres (higher keeps partly hidden
+            plants, whose visible core is thin and lobed, whole).
+        topview_height_sigma_m: Smoothing of the canopy height model, metres.
+        topview_peak_window_m: Half-width of the window a top-view seed must be the deepest of, metres (0: the
+            plant spacing). Smaller keeps the seed of a small plant beside a big one.
         max_tip_ratio: Outline sectors beyond this times the median tip distance are not the plant's (0: off).
         drop_border_plants: Leave out plants whose mask touches the image border.
-        border_margin_px: Width of that border at the working resolution, pixels.
+        border_margin_px: Width of that border at the working resolution, pixels (0: the outermost working
+            pixel, i.e. the plant's mask reaches the image's outer 1-2 px).
         occ_reach_px: Occlusion test: how far outside an outline pixel to look for a nearer plant, full pixels.
         occ_depth_m: Occlusion test: how much nearer (z-depth) that vegetation must be, metres.
         occ_gain: Radius scale ``1 + occ_gain · f`` for an occluded share ``f`` (0: off).
@@ -179,8 +195,13 @@ class CharacterizerConfig:
     topview_cell_m: float = bounded(0.01, ge=0.0, le=0.1, unit="m")
     topview_close_m: float = bounded(0.015, ge=0.0, le=0.2, unit="m")
     topview_fill_steps: int = bounded(2, ge=0, le=20)
+    topview_height_neck_ratio: float = bounded(0.9, ge=0.0, le=1.0)
+    topview_core_height_m: float = bounded(0.02, ge=0.0, le=2.0, unit="m")
+    topview_height_sigma_m: float = bounded(0.01, ge=0.0, le=0.2, unit="m")
+    topview_peak_window_m: float = bounded(0.03, ge=0.0, le=1.0, unit="m")
+    topview_core_min_peak_m: float = bounded(0.045, ge=0.0, le=1.0, unit="m")
     drop_border_plants: bool = True
-    border_margin_px: int = bounded(1, ge=0, le=100, unit="px")
+    border_margin_px: int = bounded(0, ge=0, le=100, unit="px")
     occ_reach_px: int = bounded(2, ge=1, le=10, unit="px")
     occ_depth_m: float = bounded(0.02, ge=0.0, le=5.0, unit="m")
     occ_gain: float = bounded(0.0, ge=0.0, le=5.0)
@@ -283,9 +304,9 @@ class PlantCharacterizer:
             source = "chroma"
         t["mask"] = time.perf_counter()
         depth = None if depth_m is None else np.asarray(depth_m, dtype=np.float32)
-        labels, n = self._instances(mask, camera, work_hw, depth)
-        t["instances"] = time.perf_counter()
         soil_fit = soil_plane_fast(self._ray_table(camera), depth, mask) if depth is not None else None
+        labels, n = self._instances(mask, camera, work_hw, depth, soil_fit)
+        t["instances"] = time.perf_counter()
         geos, occluded = self._geometry(labels, n, mask, camera, depth, soil_fit)
         t["geometry"] = time.perf_counter()
         inner = _inner(labels)
@@ -311,7 +332,8 @@ class PlantCharacterizer:
         return self._rays
 
     def _instances(self, mask: NDArray[np.bool_], camera: Camera, work_hw: tuple[int, int],
-                   depth: NDArray[np.float32] | None = None) -> tuple[NDArray[np.integer], int]:
+                   depth: NDArray[np.float32] | None = None, soil_fit: tuple[float, float, float] | None = None
+                   ) -> tuple[NDArray[np.integer], int]:
         cfg = self.config
         hh, ww = work_hw
         m = cv2.resize(mask.view(np.uint8) * np.uint8(255), (ww, hh), interpolation=cv2.INTER_AREA) >= 128
@@ -330,7 +352,7 @@ class PlantCharacterizer:
             m = fill_small_holes(m, cfg.max_hole_m2 / gsd_w ** 2)
         self._core_px = max(round(cfg.core_open_m / gsd_far_w), 0)
         if depth is not None and cfg.topview_cell_m > 0:
-            labels, n = self._topview_labels(m, camera, depth)
+            labels, n = self._topview_labels(m, camera, depth, soil_fit)
             if n:
                 return labels, n
         if self._core_px >= 2:
@@ -343,8 +365,8 @@ class PlantCharacterizer:
         labels = labels.astype(np.uint16 if len(inst) < 65535 else np.int32)
         return labels, len(inst)
 
-    def _topview_labels(self, m: NDArray[np.bool_], camera: Camera, depth: NDArray[np.float32]
-                        ) -> tuple[NDArray[np.uint16], int]:
+    def _topview_labels(self, m: NDArray[np.bool_], camera: Camera, depth: NDArray[np.float32],
+                        soil_fit: tuple[float, float, float] | None = None) -> tuple[NDArray[np.uint16], int]:
         """Working-resolution labels of the mask *m* split in the metric top view (:mod:`rowsight.vision.topview`).
 
         The top view decides how many plants there are and where their cores are; which plant owns the pixels
@@ -354,10 +376,19 @@ class PlantCharacterizer:
         """
         cfg = self.config
         rows, cols = np.nonzero(m)
-        xy = self._ray_table(camera).ground_xy(depth, m.shape, rows, cols)
-        tv = topview_instances(xy, cell_m=cfg.topview_cell_m, close_m=cfg.topview_close_m,
+        xyz = self._ray_table(camera).xyz(depth, m.shape, rows, cols)
+        height = None
+        if soil_fit is not None and cfg.topview_height_neck_ratio > 0:
+            a, b, c = soil_fit
+            height = xyz[:, 2] - (a * xyz[:, 0] + b * xyz[:, 1] + c)
+        tv = topview_instances(xyz[:, :2], cell_m=cfg.topview_cell_m, close_m=cfg.topview_close_m,
                                open_m=cfg.core_open_m, min_spacing_m=cfg.min_plant_spacing_m,
-                               min_peak_m=0.5 * cfg.min_crop_radius_m, neck_ratio=cfg.neck_ratio)
+                               min_peak_m=0.5 * cfg.min_crop_radius_m, neck_ratio=cfg.neck_ratio,
+                               height_m=height, height_neck_ratio=cfg.topview_height_neck_ratio,
+                               core_height_m=cfg.topview_core_height_m,
+                               height_sigma_m=cfg.topview_height_sigma_m,
+                               peak_window_m=cfg.topview_peak_window_m or None,
+                               core_min_peak_m=cfg.topview_core_min_peak_m)
         if tv.n == 0:
             return np.zeros(m.shape, np.uint16), 0
         dtype = np.uint16 if tv.n < 65535 else np.int32

@@ -86,13 +86,19 @@ class RayTable:
                   cols: NDArray[np.intp]) -> NDArray[np.float64]:
         """``(N, 2)`` robot-frame ``(x, y)`` of working pixels ``(rows, cols)`` from their nearest full-resolution
         depth (NaN rows without one)."""
+        return self.xyz(depth, work_hw, rows, cols, dims=2)
+
+    def xyz(self, depth: NDArray[np.float32], work_hw: tuple[int, int], rows: NDArray[np.intp],
+            cols: NDArray[np.intp], dims: int = 3) -> NDArray[np.float64]:
+        """``(N, dims)`` robot-frame ``(x, y, z)`` (the first *dims* of them) of working pixels ``(rows, cols)``
+        from their nearest full-resolution depth (NaN rows without one)."""
         flat, r = self.grid(work_hw)
         li = np.asarray(rows, np.intp) * work_hw[1] + np.asarray(cols, np.intp)
         d = depth.reshape(-1)[flat.reshape(-1)[li]].astype(np.float64)
         d[~(d > 0)] = np.nan
-        out = np.empty((len(li), 2))
-        out[:, 0] = self.origin[0] + d * r[0].reshape(-1)[li]
-        out[:, 1] = self.origin[1] + d * r[1].reshape(-1)[li]
+        out = np.empty((len(li), dims))
+        for k in range(dims):
+            out[:, k] = self.origin[k] + d * r[k].reshape(-1)[li]
         return out
 
     def points(self, depth: NDArray[np.float32], work_hw: tuple[int, int]) -> NDArray[np.float32]:

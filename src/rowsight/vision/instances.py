@@ -113,10 +113,12 @@ def _component_peaks(
 def _flood(dist: NDArray[np.float32], inside: NDArray[np.bool_], markers: NDArray[np.uint16]) -> NDArray[np.uint16]:
     """Watershed of the inverted *dist* from *markers* (1…K), restricted to *inside*; 0 outside
     (:func:`skimage.segmentation.watershed`): regions meet along the valleys of the inverted distance, the
-    necks between touching plants."""
+    necks between touching plants. The flood is 8-connected, as the components are: a 4-connected one would
+    leave the pixels joined to the rest by a corner only unlabelled (they then fell to the first part, whose
+    stats did not count them)."""
     from skimage.segmentation import watershed
 
-    lab = watershed(-dist, markers.astype(np.int32), mask=inside)
+    lab = watershed(-dist, markers.astype(np.int32), mask=inside, connectivity=2)
     return np.where(inside, lab, 0).astype(np.uint16)
 
 
@@ -253,6 +255,7 @@ def split_touching(
     neck_ratio: float = 0.7,
     components: Components | None = None,
     distance: NDArray[np.float32] | None = None,
+    peak_window_px: float | None = None,
 ) -> Components:
     """Split the connected components of a cleaned mask into plant instances where canopies touch.
 
@@ -275,6 +278,11 @@ def split_touching(
         components: The mask's :func:`~rowsight.vision.morphology.connected_components` (8-connected),
             if already computed; ``None`` computes them.
         distance: The mask's :func:`distance_to_soil` ``(H, W)``, if already computed; ``None`` computes it.
+        peak_window_px: Half-width of the window a peak must be the maximum of (``None``: *min_distance_px*).
+            A big plant within *min_distance_px* of a small neighbour's centre is deeper there than the
+            small plant's own peak, so the full window drops the small plant's seed; a smaller window keeps it
+            (the peaks are then still thinned to *min_distance_px* apart, deepest first, and each split must
+            pass the neck test).
 
     Returns:
         The instances: ``labels`` ``(H, W)`` (uint16 when it fits, else int32; 0 background), ``areas_px``
@@ -292,7 +300,8 @@ def split_touching(
     dist = distance_to_soil(mask) if distance is None else np.asarray(distance, dtype=np.float32)
     if dist.shape != np.shape(mask):
         raise InputError(None, f"a distance map of shape {np.shape(mask)}", f"shape {dist.shape}")
-    peak_labels, npk = ndimage.label(_peak_mask(dist, min_distance_px, min_peak_px), structure=np.ones((3, 3)))
+    window = min_distance_px if peak_window_px is None else peak_window_px
+    peak_labels, npk = ndimage.label(_peak_mask(dist, window, min_peak_px), structure=np.ones((3, 3)))
     if npk < 2:
         return comps
     ys, xs = np.nonzero(peak_labels)  # peak pixels are few; a plateau's pixels share one depth

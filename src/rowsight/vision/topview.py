@@ -8,6 +8,14 @@ occupied cells of a ``cell_m`` grid, closes the small gaps left by the sampling 
 millimetres apart), opens at a metric diameter (thin leaves of weeds leaning on a crop go), and splits the
 occupancy at its necks (:func:`rowsight.vision.instances.split_touching`, all sizes in metres). Each pixel then
 takes its cell's instance.
+
+**Heights.** Where two canopies overlap by more than a few centimetres their top-view outline has no neck
+left, but their leaf tips still meet low: a leaf droops towards its tip. With the points' heights above the
+soil, a *canopy height model* (the highest point per cell, smoothed over the empty cells) gives each plant a
+*core*, the canopy at least ``core_height_m`` high with its holes filled (a cupped rosette is low at its
+centre); each instance of the outline split is split again at the necks of the core. A small plant beside a
+big one has a shallower seed than the big plant a few centimetres away, so a small ``peak_window_m`` keeps its
+seed (the seeds are still thinned to ``min_spacing_m`` and every split passes the neck test).
 """
 
 from __future__ import annotations
@@ -18,10 +26,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 
 from rowsight.core.arrays import frozen
 from rowsight.core.errors import InputError
-from rowsight.vision.instances import split_touching
+from rowsight.vision.instances import distance_to_soil, split_touching
 from rowsight.vision.morphology import close_mask, open_mask
 
 
@@ -54,7 +63,11 @@ class TopViewInstances:
 
 def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, close_m: float = 0.015,
                       open_m: float = 0.025, min_spacing_m: float = 0.15, min_peak_m: float = 0.02,
-                      neck_ratio: float = 0.7, max_cells: int = 4_000_000) -> TopViewInstances:
+                      neck_ratio: float = 0.7, max_cells: int = 4_000_000,
+                      height_m: NDArray[np.floating] | None = None, height_neck_ratio: float = 0.0,
+                      core_height_m: float = 0.02, height_sigma_m: float = 0.01,
+                      peak_window_m: float | None = None, core_min_peak_m: float | None = None
+                      ) -> TopViewInstances:
     """Split vegetation points into plants in a top view (module docstring).
 
     Args:
@@ -66,6 +79,21 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
         min_peak_m: Least inscribed radius of a plant's seed, metres.
         neck_ratio: Neck test of :func:`~rowsight.vision.instances.split_touching`.
         max_cells: Refuse grids larger than this (a point cloud spread over hectares is an input error).
+        height_m: ``(N,)`` height of each point above the soil, metres, or ``None``. With it (and
+            ``height_neck_ratio > 0``) each instance of the outline split is split again at the necks of its
+            *core* (module docstring): canopies that overlap so far that their outline has no neck still
+            meet where their leaf tips lie low.
+        height_neck_ratio: Neck test of the core split (as *neck_ratio*, on the core's distance to its edge).
+            Raising it splits shallower waists; 0 turns the core split off.
+        core_height_m: The core is the canopy at least this high above the soil (holes inside filled).
+            Raising it opens necks between plants whose touching leaves stand higher, and shrinks low flat
+            plants until they drop out of the split (they then stay with their neighbour).
+        height_sigma_m: Gaussian smoothing of the canopy height model, metres (fills the cells without a
+            point; higher also flattens small leaf bumps).
+        peak_window_m: Half-width of the window a seed of the core split must be the deepest of, metres
+            (``None``: *min_spacing_m*; see :func:`~rowsight.vision.instances.split_touching`).
+        core_min_peak_m: Least inscribed radius of a seed of the core split, metres (``None``: *min_peak_m*).
+            Higher keeps a partly hidden plant, whose visible core is thin and lobed, in one piece.
 
     Raises:
         InputError: Bad shapes or parameters, or a grid over *max_cells*.
@@ -73,9 +101,13 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
     p = np.asarray(xy_m, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2:
         raise InputError("topview_instances", "points of shape (N, 2)", f"shape {p.shape}")
+    if height_m is not None and np.shape(height_m) != (len(p),):
+        raise InputError("topview_instances", f"heights of shape ({len(p)},)", f"shape {np.shape(height_m)}")
     if not (math.isfinite(cell_m) and cell_m > 0):
         raise InputError("topview_instances", "cell_m > 0", repr(cell_m))
     ok = np.isfinite(p).all(axis=1)
+    if height_m is not None:
+        ok &= np.isfinite(np.asarray(height_m, np.float64))
     out = np.zeros(len(p), np.int32)
     if int(ok.sum()) == 0:
         return TopViewInstances(out, np.zeros(len(p), np.int64), np.zeros((1, 1), np.int32), np.zeros(2), cell_m, 0)
@@ -98,11 +130,38 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
         occ = open_mask(occ, d_open)
     inst = split_touching(occ, min_distance_px=min_spacing_m / cell_m, min_peak_px=min_peak_m / cell_m,
                           neck_ratio=neck_ratio)
+    if height_m is not None and height_neck_ratio > 0 and len(inst):
+        chm = canopy_height_model(flat, np.asarray(height_m, np.float64)[ok], (rows, cols), height_sigma_m / cell_m)
+        core = ndimage.binary_fill_holes(occ & (chm >= core_height_m))
+        core_peak = min_peak_m if core_min_peak_m is None else core_min_peak_m
+        window = None if peak_window_m is None else peak_window_m / cell_m
+        inst = split_touching(occ, min_distance_px=min_spacing_m / cell_m, min_peak_px=core_peak / cell_m,
+                              neck_ratio=height_neck_ratio, components=inst, distance=distance_to_soil(core),
+                              peak_window_px=window)
     grid = np.asarray(inst.labels).astype(np.int32)
     out[ok] = grid.reshape(-1)[flat]
     cells = np.zeros(len(p), np.int64)
     cells[ok] = flat
     return TopViewInstances(out, cells, grid, lo, cell_m, len(inst))
+
+
+def canopy_height_model(flat: NDArray[np.int64], height_m: NDArray[np.float64], shape: tuple[int, int],
+                        sigma_cells: float) -> NDArray[np.float64]:
+    """``shape`` canopy height model: the highest point of each cell (points at flat cell indices *flat*, heights
+    *height_m*), smoothed by a Gaussian of *sigma_cells* normalised by the cells that hold a point (an empty
+    cell takes its neighbours' height instead of 0). Cells with no point within about 2σ are 0."""
+    top = np.full(shape[0] * shape[1], -np.inf)
+    np.maximum.at(top, flat, height_m)
+    have = np.isfinite(top)
+    top = np.where(have, np.maximum(top, 0.0), 0.0).reshape(shape).astype(np.float32)
+    w = have.reshape(shape).astype(np.float32)
+    if sigma_cells > 0:
+        k = 2 * math.ceil(2 * sigma_cells) + 1
+        num = cv2.GaussianBlur(top, (k, k), sigma_cells, borderType=cv2.BORDER_CONSTANT)
+        den = cv2.GaussianBlur(w, (k, k), sigma_cells, borderType=cv2.BORDER_CONSTANT)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(den > 0.05, num / den, 0.0).astype(np.float64)
+    return top.astype(np.float64)
 
 
 def largest_part_per_label(labels: NDArray[np.integer], n: int) -> NDArray[np.int32]:
