@@ -148,9 +148,9 @@ def corridor_seg(
 
     The shipped models: rowsight train corridor-seg --out src/rowsight/models/corridor_seg.onnx (the row
     detector's; about 10 min of training on one core after the frames are rendered), and rowsight train
-    corridor-seg --out src/rowsight/models/obstruction_seg.onnx --obstruction-frames --obstacle-weight 3
-    --obstacle-seeds 300-379 (the
-    obstruction detector's).
+    corridor-seg --out src/rowsight/models/obstruction_seg.onnx --seeds 200-299 --val-seeds 400-403
+    --obstruction-frames --obstacle-weight 3 --obstacle-seeds 300-379 --epochs 30 --width 16 --input-widths 400-560
+    (the obstruction detector's; about an hour on two cores).
     """
     from rowsight.train.corridor_seg import train_corridor_seg
     from rowsight.train.cropweed import parse_seeds

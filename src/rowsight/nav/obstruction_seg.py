@@ -80,17 +80,20 @@ class SegObstructionDetector(PixelObstructionDetector):
             stalks; 0 is the plain argmax.
         input_width_px: Width the frame is reduced to before the network (height in proportion); 0 runs it at
             the width in its metadata (``input_size``). The network is fully convolutional; the shipped one was
-            trained at widths 320-480 px (``rowsight train corridor-seg --input-widths 320-480``), and on the
-            tuning seeds 100-119 every look gained with the width (per-pixel accuracy, worst / mean: 0.879 /
-            0.929 at 320 px, 0.896 / 0.938 at 400, 0.908 / 0.944 at 480), since a wider input resolves the thin
-            far soil between the stalks and the thin leaves on the ground. Time grows with the square of the
-            width. (A model trained at one width alone generalises unevenly to another: the earlier one, run
-            at 400 px instead of its 320, lost 6 points on one look.)
+            trained at widths 400-560 px (``rowsight train corridor-seg --input-widths 400-560``, seeds 200-299;
+            its metadata width is 480). Its predecessor, trained at 320-480 px, gained with the width on the
+            tuning seeds 100-119 (per-pixel accuracy, worst / mean: 0.879 / 0.929 at 320 px, 0.896 / 0.938 at
+            400, 0.908 / 0.944 at 480), since a wider input resolves the thin far soil between the stalks and
+            the thin leaves on the ground; the shipped one, on the same seeds rendered with OpenCV 5.1, scores
+            0.946 / 0.972 at 480 px and 0.948 / 0.974 at 560 px (its predecessor 0.931 / 0.965 at 480). Time
+            grows with the square of the width. (A model trained at one width alone generalises unevenly to
+            another: an earlier one, run at 400 px instead of its 320, lost 6 points on one look.)
 
     The defaults of ``blocked_span``, ``leaf_fraction`` and ``obstacle_min_probability`` were chosen on corridor
-    seeds 100-119 at the 480 px input (the decisions against the rule applied to the rendered labels, the best
-    worst-class agreement with "clear" right on at least 98 % of frames, since a false stop ends a drive:
-    clear 0.98, leaf 0.89, blocked 0.84).
+    seeds 100-119 at the 480 px input for the predecessor model (the decisions against the rule applied to the
+    rendered labels, the best worst-class agreement with "clear" right on at least 98 % of frames, since a false
+    stop ends a drive: clear 0.98, leaf 0.89, blocked 0.84) and kept for the shipped one (same seeds, rendered
+    with OpenCV 5.1: clear 0.98, leaf 0.60, blocked 0.92).
 
     Raises:
         ConfigError: A parameter out of its bounds.
