@@ -376,10 +376,11 @@ class PlantCharacterizer:
         """
         cfg = self.config
         rows, cols = np.nonzero(m)
-        xyz = self._ray_table(camera).xyz(depth, m.shape, rows, cols)
+        plane = soil_fit if cfg.topview_height_neck_ratio > 0 else None  # heights only for the core split
+        xyz = self._ray_table(camera).xyz(depth, m.shape, rows, cols, dims=2 if plane is None else 3)
         height = None
-        if soil_fit is not None and cfg.topview_height_neck_ratio > 0:
-            a, b, c = soil_fit
+        if plane is not None:
+            a, b, c = plane
             height = xyz[:, 2] - (a * xyz[:, 0] + b * xyz[:, 1] + c)
         tv = topview_instances(xyz[:, :2], cell_m=cfg.topview_cell_m, close_m=cfg.topview_close_m,
                                open_m=cfg.core_open_m, min_spacing_m=cfg.min_plant_spacing_m,

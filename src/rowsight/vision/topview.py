@@ -26,12 +26,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from rowsight.core.arrays import frozen
 from rowsight.core.errors import InputError
 from rowsight.vision.instances import distance_to_soil, split_touching
-from rowsight.vision.morphology import close_mask, open_mask
+from rowsight.vision.morphology import close_mask, fill_small_holes, open_mask
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,7 +131,7 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
                           neck_ratio=neck_ratio)
     if height_m is not None and height_neck_ratio > 0 and len(inst):
         chm = canopy_height_model(flat, np.asarray(height_m, np.float64)[ok], (rows, cols), height_sigma_m / cell_m)
-        core = ndimage.binary_fill_holes(occ & (chm >= core_height_m))
+        core = fill_small_holes(occ & (chm >= core_height_m), rows * cols)  # every enclosed hole
         core_peak = min_peak_m if core_min_peak_m is None else core_min_peak_m
         window = None if peak_window_m is None else peak_window_m / cell_m
         inst = split_touching(occ, min_distance_px=min_spacing_m / cell_m, min_peak_px=core_peak / cell_m,
