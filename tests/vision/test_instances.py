@@ -203,3 +203,20 @@ def test_split_stats_match_the_labels_with_corner_joined_pixels() -> None:
         ys, xs = np.nonzero(lab == i + 1)
         assert inst.areas_px[i] == len(xs)
         np.testing.assert_array_equal(inst.xyxy[i], [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+
+
+def test_peaks_of_a_given_distance_outside_every_component_are_not_seeds() -> None:
+    # the top view's core split passes the distance of a hole-filled core, which can be deepest where the mask
+    # has a hole. Two touching discs, each a ring whose filled hole holds its deepest point, and a lone disc
+    # numbered last (two peaks outside every component once took the last component's box and crashed)
+    pair = discs((60, 70, 30), (110, 70, 30))
+    extra = discs((200, 70, 8))
+    filled = pair | extra
+    mask = filled & ~discs((60, 70, 12), (110, 70, 12))
+    inst = split_touching(mask, **PARAMS, distance=distance_to_soil(filled))
+    assert len(split_touching(filled, **PARAMS)) == 3
+    assert len(inst) == 2  # the rings' seeds lie in their holes: no seeds, so the pair stays one
+    lab = np.asarray(inst.labels)
+    assert not (mask & (lab == 0)).any() and not (~mask & (lab > 0)).any()
+    for i in range(len(inst)):
+        assert inst.areas_px[i] == int((lab == i + 1).sum())

@@ -87,7 +87,8 @@ def _component_peaks(
     """Peaks (0-based indices) of each component that keeps two or more, deepest first.
 
     Args:
-        peak_comp: ``(P,)`` component index (0-based) of each peak.
+        peak_comp: ``(P,)`` component index (0-based) of each peak; -1 for a peak outside every component
+            (a given distance map may be deep where the mask is not, e.g. in a filled hole): never a seed.
         peak_h: ``(P,)`` depth of each peak (px).
         peak_yx: ``(P, 2)`` one pixel ``(row, col)`` of each peak (its deepest).
         min_distance_px: Of two peaks of one component closer than this (Chebyshev, px) only the deeper is
@@ -97,7 +98,7 @@ def _component_peaks(
     order = np.lexsort((np.arange(len(peak_comp)), -peak_h, peak_comp))  # by component, deepest first
     starts = np.flatnonzero(np.r_[True, np.diff(peak_comp[order]) != 0])
     for s, e in zip(starts.tolist(), np.r_[starts[1:], len(order)].tolist(), strict=True):
-        if e - s < 2:
+        if e - s < 2 or peak_comp[order[s]] < 0:
             continue
         kept: list[int] = []
         kept_yx = np.empty((e - s, 2))
