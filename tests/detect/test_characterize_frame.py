@@ -46,3 +46,28 @@ def test_full_labels_stay_on_the_mask() -> None:
     assert set(np.unique(up).tolist()) == {0, 3}
     assert not up[~mask].any() and up[2, 2] == 3  # on the mask only
     assert up[4, 2] == 3 and up[4, 4] == 0  # grown by one working pixel (a 3-px disk: not diagonally)
+
+
+@pytest.mark.parametrize("n_good", [0, 1, 2, 30])
+def test_half_feret_matches_the_brute_force_pairs(n_good: int) -> None:
+    from rowsight.detect.characterize_frame import _half_feret
+
+    rng = np.random.default_rng(n_good)
+    ext = rng.normal(0.0, 0.1, (3, 40, 2))
+    good = np.zeros((3, 40), bool)
+    good[:, :n_good] = True
+    got = _half_feret(ext, good)
+    for p in range(3):
+        e = ext[p][good[p]]
+        want = np.hypot(*(e[:, None] - e[None]).transpose(2, 0, 1)).max() / 2 if len(e) else -np.inf
+        assert got[p] == pytest.approx(want, abs=1e-12)
+
+
+def test_ray_table_points_and_xyz_at_agree(scene: tuple) -> None:
+    cam, img = scene
+    rt = RayTable(cam)
+    grid = rt.points(img["depth_m"], (480, 640))
+    li = np.array([0, 640 * 100 + 320, 480 * 640 - 1, 640 * 250 + 17])
+    got = rt.xyz_at(img["depth_m"], (480, 640), li)
+    want = grid.reshape(3, -1)[:, li].T
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6, equal_nan=True)

@@ -55,3 +55,14 @@ def test_too_few_points_and_bad_shapes() -> None:
 ])
 def test_row_median(values: list, valid: list, expected: list) -> None:
     np.testing.assert_allclose(row_median(np.array(values), np.array(valid)), expected)
+
+
+def test_batched_3x3_solve_matches_lapack_and_flags_singular_systems() -> None:
+    from rowsight.vision.circles import _solve3
+
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(20, 3, 3))
+    b = rng.normal(size=(20, 3))
+    np.testing.assert_allclose(_solve3(M, b), np.linalg.solve(M, b[..., None])[..., 0], rtol=1e-9, atol=1e-12)
+    M[0] = [[1, 2, 3], [2, 4, 6], [0, 1, 0]]  # rank 2
+    assert not np.isfinite(_solve3(M[:1], b[:1])).all()

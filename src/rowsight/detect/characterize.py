@@ -375,9 +375,9 @@ class PlantCharacterizer:
         edges.
         """
         cfg = self.config
-        rows, cols = np.nonzero(m)
+        li = np.flatnonzero(m)
         plane = soil_fit if cfg.topview_height_neck_ratio > 0 else None  # heights only for the core split
-        xyz = self._ray_table(camera).xyz(depth, m.shape, rows, cols, dims=2 if plane is None else 3)
+        xyz = self._ray_table(camera).xyz_at(depth, m.shape, li, dims=2 if plane is None else 3)
         height = None
         if plane is not None:
             a, b, c = plane
@@ -394,7 +394,7 @@ class PlantCharacterizer:
             return np.zeros(m.shape, np.uint16), 0
         dtype = np.uint16 if tv.n < 65535 else np.int32
         labels = np.zeros(m.shape, dtype)
-        labels[rows, cols] = tv.point_labels
+        labels.reshape(-1)[li] = tv.point_labels
         labels = largest_part_per_label(labels, tv.n).astype(dtype)
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
         for _ in range(cfg.topview_fill_steps):  # pixels without depth or cut from their label join a neighbour

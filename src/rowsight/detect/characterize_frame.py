@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from rowsight.core.camera import Camera
 from rowsight.detect.characterize_geometry import OutlineGeometry
-from rowsight.vision.circles import CircleFits, fit_circles
+from rowsight.vision.circles import CircleFits, fit_circles, row_median
 
 #: Least fraction of a plant's outline pixels with a valid depth for its depth path.
 MIN_DEPTH_FRACTION = 0.5
@@ -65,6 +65,7 @@ class RayTable:
         self.camera = camera
         self.origin = np.asarray(camera.T_robot_camera.t_m, dtype=np.float64)
         self.ray_z = (xn[..., 0] * R[2, 0] + xn[..., 1] * R[2, 1] + R[2, 2]).astype(np.float32)
+        self.ray_z_half = np.ascontiguousarray(self.ray_z[1::2, 1::2])  # at every other pixel (the height grid)
         self._xn = k.pixel_rays
         self._R = R
         self._grids: dict[tuple[int, int], tuple[NDArray[np.int64], NDArray[np.float32]]] = {}
@@ -92,14 +93,21 @@ class RayTable:
             cols: NDArray[np.intp], dims: int = 3) -> NDArray[np.float64]:
         """``(N, dims)`` robot-frame ``(x, y, z)`` (the first *dims* of them) of working pixels ``(rows, cols)``
         from their nearest full-resolution depth (NaN rows without one)."""
-        flat, r = self.grid(work_hw)
         li = np.asarray(rows, np.intp) * work_hw[1] + np.asarray(cols, np.intp)
+        return self.xyz_at(depth, work_hw, li, dims)
+
+    def xyz_at(self, depth: NDArray[np.float32], work_hw: tuple[int, int], li: NDArray[np.intp],
+               dims: int = 3) -> NDArray[np.float64]:
+        """As :meth:`xyz`, of the working pixels at flat indices *li* (``row * w + col``); each column of the
+        ``(N, dims)`` result is contiguous (a transposed ``(dims, N)`` array)."""
+        flat, r = self.grid(work_hw)
         d = depth.reshape(-1)[flat.reshape(-1)[li]].astype(np.float64)
         d[~(d > 0)] = np.nan
-        out = np.empty((len(li), dims))
+        out = np.empty((dims, len(li)))
         for k in range(dims):
-            out[:, k] = self.origin[k] + d * r[k].reshape(-1)[li]
-        return out
+            np.multiply(d, r[k].reshape(-1)[li], out=out[k])
+            out[k] += self.origin[k]
+        return out.T
 
     def points(self, depth: NDArray[np.float32], work_hw: tuple[int, int]) -> NDArray[np.float32]:
         """``(3, h, w)`` robot-frame points of the working grid's pixels from their nearest full-resolution depth
@@ -199,6 +207,17 @@ def _sector_extremes(xy: NDArray[np.float64], j: NDArray[np.int64], centre: NDAr
     return idx.reshape(n, bins), best.reshape(n, bins)
 
 
+def _half_feret(ext: NDArray[np.float64], good: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """``(n,)`` half the largest distance between two *good* of the ``(n, K, 2)`` points *ext* (centred on their
+    plant for precision): ``|a − b|² = |a|² + |b|² − 2 a·b`` by one batched product; ``-inf`` for none."""
+    e = np.where(good[..., None], ext, 0.0)
+    sq = (e ** 2).sum(axis=2)
+    d2 = sq[:, :, None] + sq[:, None, :] - 2.0 * (e @ e.transpose(0, 2, 1))
+    both = good[:, :, None] & good[:, None, :]
+    best = np.where(both, d2, -np.inf).max(axis=(1, 2))
+    return np.where(np.isfinite(best), np.sqrt(np.maximum(best, 0.0)), -np.inf) / 2
+
+
 def _fit(xy: NDArray[np.float64], idx: NDArray[np.int64], use: NDArray[np.bool_], iterations: int = 5) -> CircleFits:
     pts = np.where((idx >= 0)[..., None], xy[np.maximum(idx, 0)], np.nan)
     return fit_circles(pts, use & (idx >= 0), iterations=iterations)
@@ -220,8 +239,7 @@ def _disks(xy: NDArray[np.float64], j: NDArray[np.int64], occ: NDArray[np.bool_]
     valid = idx >= 0
     good = valid.copy()
     if p.max_tip_ratio > 0:
-        med = np.nanmedian(np.where(valid, de, np.nan), axis=1)
-        good = valid & (de <= p.max_tip_ratio * med[:, None])
+        good = valid & (de <= p.max_tip_ratio * row_median(de, valid)[:, None])
     occ_s = np.where(valid, occ[np.maximum(idx, 0)], False)
     clear = good & ~occ_s
     n_valid = np.maximum(valid.sum(axis=1), 1)
@@ -235,8 +253,7 @@ def _disks(xy: NDArray[np.float64], j: NDArray[np.int64], occ: NDArray[np.bool_]
     valid = idx >= 0
     good = valid.copy()
     if p.max_tip_ratio > 0:
-        med = np.nanmedian(np.where(valid, de, np.nan), axis=1)
-        good = valid & (de <= p.max_tip_ratio * med[:, None])
+        good = valid & (de <= p.max_tip_ratio * row_median(de, valid)[:, None])
         good = np.where((good.sum(axis=1) >= 8)[:, None], good, valid)
     occ_s = np.where(valid, occ[np.maximum(idx, 0)], False)
     clear = good & ~occ_s
@@ -245,10 +262,7 @@ def _disks(xy: NDArray[np.float64], j: NDArray[np.int64], occ: NDArray[np.bool_]
     k_vis = np.argmax(np.where(clear, de, -np.inf), axis=1)
     r_vis = de[np.arange(n), k_vis]
     far = idx[np.arange(n), k_vis]
-    ext = np.where(good[..., None], xy[np.maximum(idx, 0)], np.nan)
-    diff = ext[:, :, None, :] - ext[:, None, :, :]
-    pair = np.where(np.isfinite(diff[..., 0]), np.hypot(diff[..., 0], diff[..., 1]), -np.inf)
-    feret = pair.max(axis=(1, 2)) / 2  # half the largest tip-to-tip distance
+    feret = _half_feret(xy[np.maximum(idx, 0)] - c[:, None, :], good)
     srt = np.sort(np.where(good, de, -np.inf), axis=1)
     ng = good.sum(axis=1)
     q90 = srt[np.arange(n), np.clip(len(srt[0]) - ng + np.floor(0.9 * (ng - 1)).astype(np.int64), 0, len(srt[0]) - 1)]
@@ -398,7 +412,8 @@ def _work_heights(labels_full: NDArray[np.uint16], depth: NDArray[np.float32], r
     lab = np.ascontiguousarray(labels_full[1::2, 1::2])
     d = depth[1::2, 1::2]
     with np.errstate(invalid="ignore"):
-        z = (rays.origin[2] + d * rays.ray_z[1::2, 1::2]).astype(np.float32)
+        z = d * rays.ray_z_half
+        z += np.float32(rays.origin[2])
     k3 = np.ones((3, 3), np.uint8)
     inner = (cv2.erode(lab, k3) == lab) & (cv2.dilate(lab, k3) == lab) & (lab > 0) & np.isfinite(z)
     zi = np.where(inner, z, np.float32(0))

@@ -171,7 +171,7 @@ def fit_circles(xy: ArrayLike, valid: ArrayLike, iterations: int = 5, huber_k: f
     v = np.asarray(valid, dtype=bool)
     if p.ndim != 3 or p.shape[2] != 2 or v.shape != p.shape[:2]:
         raise InputError("fit_circles", "points (P, K, 2) and valid (P, K)", f"shapes {p.shape}, {v.shape}")
-    v = v & np.isfinite(p).all(axis=2)
+    v = v & np.isfinite(p[..., 0]) & np.isfinite(p[..., 1])
     w0 = v.astype(np.float64)
     n = v.sum(axis=1)
     cnt = np.maximum(n, 1).astype(np.float64)
@@ -180,8 +180,8 @@ def fit_circles(xy: ArrayLike, valid: ArrayLike, iterations: int = 5, huber_k: f
     q = np.where(v[..., None], p - m[:, None, :], 0.0)
     A = np.concatenate([q, w0[..., None]], axis=2)  # (P, K, 3); rows of unused points are zero
     rhs = (q ** 2).sum(axis=2)
-    ata = np.einsum("pki,pkj->pij", A, A) + np.eye(3) * 1e-12
-    sol = np.linalg.solve(ata, np.einsum("pki,pk->pi", A, rhs)[..., None])[..., 0]
+    At = A.transpose(0, 2, 1)
+    sol = _solve3(At @ A + np.eye(3) * 1e-12, (At @ rhs[..., None])[..., 0])
     c = sol[:, :2] / 2
     r = np.sqrt(np.maximum(sol[:, 2] + (c ** 2).sum(axis=1), 1e-18))
     w = w0
@@ -197,20 +197,21 @@ def fit_circles(xy: ArrayLike, valid: ArrayLike, iterations: int = 5, huber_k: f
         J[..., 0] = -d[..., 0] / dist
         J[..., 1] = -d[..., 1] / dist
         J[..., 2] = -1.0
-        Jw = J * w[..., None]
-        jtj = np.einsum("pki,pkj->pij", Jw, J) + np.eye(3) * 1e-15
-        step = np.linalg.solve(jtj, -np.einsum("pki,pk->pi", Jw, res)[..., None])[..., 0]
+        Jwt = (J * w[..., None]).transpose(0, 2, 1)
+        step = _solve3(Jwt @ J + np.eye(3) * 1e-15, -(Jwt @ res[..., None])[..., 0])
         c = c + step[:, :2]
         r = r + step[:, 2]
     d = q - c[:, None, :]
     res = np.where(v, np.hypot(d[..., 0], d[..., 1]) - r[:, None], 0.0)
     sw = np.maximum(w.sum(axis=1), 1e-12)
     rms2 = (w * res ** 2).sum(axis=1) / sw
-    Jw = J * w[..., None]
-    jtj = np.einsum("pki,pkj->pij", Jw, J) + np.eye(3) * 1e-15
+    jtj = (J * w[..., None]).transpose(0, 2, 1) @ J + np.eye(3) * 1e-15
     ok = n >= 3
     with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.linalg.pinv(jtj)
+        try:
+            inv = np.linalg.inv(jtj)
+        except np.linalg.LinAlgError:  # a degenerate set (all points on a line or one spot)
+            inv = np.linalg.pinv(jtj)
         cov_c = (inv[:, 0, 0] + inv[:, 1, 1]) / 2 * rms2 * cnt / np.maximum(cnt - 3, 1) * (cnt / sw)
     sd_c = np.sqrt(np.maximum(cov_c, 0.0))
     # sets with fewer than 3 points: their mean and largest distance
@@ -221,6 +222,18 @@ def fit_circles(xy: ArrayLike, valid: ArrayLike, iterations: int = 5, huber_k: f
     return CircleFits(ok, cx, cy, r, np.where(ok, sd_c, np.nan), n.astype(np.int64))
 
 
+def _solve3(M: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(P, 3)`` solutions of ``P`` 3×3 systems ``M x = b`` by the adjugate (a batched LAPACK call costs more than
+    the arithmetic at this size); a singular system gives non-finite values, which the caller's checks see."""
+    m = M.reshape(-1, 9).T  # m[3 * i + j] = M[:, i, j]
+    c0 = np.stack([m[4] * m[8] - m[5] * m[7], m[5] * m[6] - m[3] * m[8], m[3] * m[7] - m[4] * m[6]], axis=1)
+    c1 = np.stack([m[7] * m[2] - m[8] * m[1], m[8] * m[0] - m[6] * m[2], m[6] * m[1] - m[7] * m[0]], axis=1)
+    c2 = np.stack([m[1] * m[5] - m[2] * m[4], m[2] * m[3] - m[0] * m[5], m[0] * m[4] - m[1] * m[3]], axis=1)
+    det = m[0] * c0[:, 0] + m[1] * c0[:, 1] + m[2] * c0[:, 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (c0 * b[:, :1] + c1 * b[:, 1:2] + c2 * b[:, 2:]) / det[:, None]
+
+
 def row_median(values: ArrayLike, valid: ArrayLike) -> NDArray[np.float64]:
     """``(P,)`` median of each row of ``(P, K)`` *values* over its *valid* entries (NaN for a row without any)."""
     x = np.where(np.asarray(valid, dtype=bool), np.asarray(values, dtype=np.float64), np.inf)
@@ -228,5 +241,6 @@ def row_median(values: ArrayLike, valid: ArrayLike) -> NDArray[np.float64]:
     k = np.asarray(valid, dtype=bool).sum(axis=1)
     lo = np.maximum((k - 1) // 2, 0)[:, None]
     hi = np.maximum(k // 2, 0)[:, None]
-    med = 0.5 * (np.take_along_axis(s, lo, 1)[:, 0] + np.take_along_axis(s, hi, 1)[:, 0])
+    rows = np.arange(len(s))
+    med = 0.5 * (s[rows, lo[:, 0]] + s[rows, hi[:, 0]])
     return np.where(k > 0, med, np.nan)

@@ -104,20 +104,22 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
         raise InputError("topview_instances", f"heights of shape ({len(p)},)", f"shape {np.shape(height_m)}")
     if not (math.isfinite(cell_m) and cell_m > 0):
         raise InputError("topview_instances", "cell_m > 0", repr(cell_m))
-    ok = np.isfinite(p).all(axis=1)
+    x, y = p[:, 0], p[:, 1]  # column by column: a reduction over the short axis of (N, 2) is slow
+    ok = np.isfinite(x) & np.isfinite(y)
     if height_m is not None:
         ok &= np.isfinite(np.asarray(height_m, np.float64))
     out = np.zeros(len(p), np.int32)
-    if int(ok.sum()) == 0:
+    if not ok.any():
         return TopViewInstances(out, np.zeros(len(p), np.int64), np.zeros((1, 1), np.int32), np.zeros(2), cell_m, 0)
-    q = p[ok]
+    x, y = x[ok], y[ok]
     pad = 2 * (open_m + close_m) + 2 * cell_m
-    lo = q.min(axis=0) - pad
-    ij = ((q - lo) / cell_m).astype(np.int64)
-    cols, rows = int(ij[:, 0].max()) + 1 + int(pad / cell_m), int(ij[:, 1].max()) + 1 + int(pad / cell_m)
+    lo = np.array([x.min(), y.min()]) - pad
+    ci = ((x - lo[0]) / cell_m).astype(np.int64)
+    ri = ((y - lo[1]) / cell_m).astype(np.int64)
+    cols, rows = int(ci.max()) + 1 + int(pad / cell_m), int(ri.max()) + 1 + int(pad / cell_m)
     if rows * cols > max_cells:
         raise InputError("topview_instances", f"a top view of at most {max_cells} cells", f"{rows}x{cols}")
-    flat = ij[:, 1] * cols + ij[:, 0]
+    flat = ri * cols + ci
     occ = np.zeros(rows * cols, bool)
     occ[flat] = True
     occ = occ.reshape(rows, cols)
@@ -175,21 +177,21 @@ def largest_part_per_label(labels: NDArray[np.integer], n: int) -> NDArray[np.in
     diff[:, 1:] |= dh
     diff[:, :-1] |= dh
     body = (lab > 0) & ~diff
-    ncc, cc = cv2.connectedComponents(body.view(np.uint8), connectivity=4)
+    ncc, cc = cv2.connectedComponents(body.view(np.uint8), connectivity=4)  # (with stats it is 5x slower)
     if ncc <= 1:
         return np.where(body, lab, 0)
-    flat_cc, flat_lab = cc.reshape(-1), lab.reshape(-1)
+    nz = np.flatnonzero(body)
+    part = cc.reshape(-1)[nz]
+    area = np.bincount(part, minlength=ncc).astype(np.int64)
     first = np.zeros(ncc, np.int64)
-    nz = np.flatnonzero(flat_cc)
-    first[flat_cc[nz]] = nz  # any pixel of each part
-    part_lab = flat_lab[first]
+    first[part] = nz  # any pixel of each part
+    part_lab = lab.reshape(-1)[first]
     part_lab[0] = 0
-    area = np.bincount(flat_cc, minlength=ncc).astype(np.int64)
     area[0] = -1
     order = np.lexsort((-area, part_lab))  # by label, largest first
-    keep = np.zeros(ncc, bool)
     pl = part_lab[order]
     firsts = order[np.r_[True, pl[1:] != pl[:-1]]]
-    keep[firsts] = True
-    keep[0] = False
-    return np.where(keep[cc], lab, 0)
+    lut = np.zeros(ncc, np.int32)
+    lut[firsts] = part_lab[firsts]
+    lut[0] = 0
+    return np.take(lut, cc)
