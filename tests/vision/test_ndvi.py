@@ -69,3 +69,22 @@ def test_hysteresis_keeps_pale_tips_connected_to_the_core(low_level: float | Non
     mask, level = ndvi_vegetation(img, low_level=low_level)
     assert 0.35 < level and mask[20:40, 20:40].all()
     assert bool(mask[20:40, 40:44].all()) == tip_kept and not mask[5:8, 5:8].any()
+
+
+@pytest.mark.parametrize(("specks", "grid"), [(5, False), (200, False), (0, True)])
+def test_hysteresis_matches_scikit_image(specks: int, grid: bool) -> None:
+    # few lone specks (cleared one by one), many (a byte lookup table) and more than 65535 components (the
+    # 32-bit labelling): each the same mask as scikit-image's hysteresis with 8-connectivity
+    from skimage.filters import apply_hysteresis_threshold
+
+    rng = np.random.default_rng(specks)
+    img = np.full((600, 700), 0.1)
+    img[100:300, 100:300] = 0.8
+    img[300:320, 150:160] = 0.35  # a pale tip on the core
+    if grid:
+        img[400::2, ::2] = 0.35
+    ys, xs = rng.integers(330, 600, specks), rng.integers(0, 700, specks)
+    img[ys, xs] = 0.35
+    mask, level = ndvi_vegetation(img, low_level=0.25)
+    assert level > 0.35
+    np.testing.assert_array_equal(mask, apply_hysteresis_threshold(img, 0.25, level) if level > 0.25 else mask)

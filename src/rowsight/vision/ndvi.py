@@ -93,7 +93,10 @@ def ndvi_vegetation(
         if low_level is None or not low_level < level:
             return high, level
         low = a > low_level
-    n, comp = cv2.connectedComponents(low.view(np.uint8), connectivity=8)
+    try:  # 16-bit labels halve the labelling's time; OpenCV refuses them past 65535 components
+        n, comp = cv2.connectedComponents(low.view(np.uint8), connectivity=8, ltype=cv2.CV_16U)
+    except cv2.error:
+        n, comp = cv2.connectedComponents(low.view(np.uint8), connectivity=8)
     seeded = np.zeros(n, bool)
     seeded[comp[high]] = True
     seeded[0] = False
@@ -103,6 +106,10 @@ def ndvi_vegetation(
         for k in unseeded.tolist():
             out &= comp != k
         return out, level
+    if n <= 256:  # a byte lookup table: a third of the time of a gather
+        lut = np.zeros(256, np.uint8)
+        lut[:n] = seeded
+        return cv2.LUT(comp.astype(np.uint8), lut).view(bool), level
     return np.take(seeded, comp), level
 
 
