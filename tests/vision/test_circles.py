@@ -57,12 +57,18 @@ def test_row_median(values: list, valid: list, expected: list) -> None:
     np.testing.assert_allclose(row_median(np.array(values), np.array(valid)), expected)
 
 
-def test_batched_3x3_solve_matches_lapack_and_flags_singular_systems() -> None:
-    from rowsight.vision.circles import _solve3
+def test_batched_symmetric_3x3_solve_matches_lapack_and_flags_singular_systems() -> None:
+    from rowsight.vision.circles import _inverse_trace_xy, _solve_sym3
 
     rng = np.random.default_rng(3)
-    M = rng.normal(size=(20, 3, 3))
-    b = rng.normal(size=(20, 3))
-    np.testing.assert_allclose(_solve3(M, b), np.linalg.solve(M, b[..., None])[..., 0], rtol=1e-9, atol=1e-12)
-    M[0] = [[1, 2, 3], [2, 4, 6], [0, 1, 0]]  # rank 2
-    assert not np.isfinite(_solve3(M[:1], b[:1])).all()
+    A = rng.normal(size=(20, 3, 3))
+    M = A @ A.transpose(0, 2, 1) + 0.1 * np.eye(3)
+    g = rng.normal(size=(20, 3))
+    entries = (M[:, 0, 0], M[:, 0, 1], M[:, 0, 2], M[:, 1, 1], M[:, 1, 2], M[:, 2, 2])
+    want = np.linalg.solve(M, g[..., None])[..., 0]
+    np.testing.assert_allclose(_solve_sym3(*entries, *g.T).T, want, rtol=1e-9, atol=1e-12)
+    inv = np.linalg.inv(M)
+    np.testing.assert_allclose(_inverse_trace_xy(*entries), inv[:, 0, 0] + inv[:, 1, 1], rtol=1e-9)
+    one = np.ones(1)
+    singular = (one, 2 * one, 3 * one, 4 * one, 6 * one, 9 * one)  # [[1, 2, 3], [2, 4, 6], [3, 6, 9]]: rank 1
+    assert not np.isfinite(_solve_sym3(*singular, one, one, one)).all()

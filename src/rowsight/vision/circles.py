@@ -175,63 +175,80 @@ def fit_circles(xy: ArrayLike, valid: ArrayLike, iterations: int = 5, huber_k: f
     w0 = v.astype(np.float64)
     n = v.sum(axis=1)
     cnt = np.maximum(n, 1).astype(np.float64)
-    q0 = np.where(v[..., None], p, 0.0)
-    m = q0.sum(axis=1) / cnt[:, None]
-    q = np.where(v[..., None], p - m[:, None, :], 0.0)
-    A = np.concatenate([q, w0[..., None]], axis=2)  # (P, K, 3); rows of unused points are zero
-    rhs = (q ** 2).sum(axis=2)
-    At = A.transpose(0, 2, 1)
-    sol = _solve3(At @ A + np.eye(3) * 1e-12, (At @ rhs[..., None])[..., 0])
-    c = sol[:, :2] / 2
-    r = np.sqrt(np.maximum(sol[:, 2] + (c ** 2).sum(axis=1), 1e-18))
+    px, py = np.where(v, p[..., 0], 0.0), np.where(v, p[..., 1], 0.0)
+    m = np.column_stack([px.sum(axis=1), py.sum(axis=1)]) / cnt[:, None]
+    qx, qy = np.where(v, px - m[:, :1], 0.0), np.where(v, py - m[:, 1:], 0.0)
+    # Kåsa: least squares of [qx, qy, 1] · (2cx, 2cy, r² − |c|²) = qx² + qy² over the valid points
+    sq = qx * qx + qy * qy
+    sxx, sxy, syy = (qx * qx).sum(axis=1), (qx * qy).sum(axis=1), (qy * qy).sum(axis=1)
+    sx, sy = qx.sum(axis=1), qy.sum(axis=1)
+    sol = _solve_sym3(sxx + 1e-12, sxy, sx, syy + 1e-12, sy, cnt * (n > 0) + 1e-12,
+                      (qx * sq).sum(axis=1), (qy * sq).sum(axis=1), sq.sum(axis=1))
+    cx, cy = sol[0] / 2, sol[1] / 2
+    r = np.sqrt(np.maximum(sol[2] + cx * cx + cy * cy, 1e-18))
     w = w0
-    J = np.zeros((*p.shape[:2], 3))
+    ux = uy = np.zeros_like(qx)
     for _ in range(iterations):
-        d = q - c[:, None, :]
-        dist = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-12)
+        dx, dy = qx - cx[:, None], qy - cy[:, None]
+        dist = np.maximum(np.hypot(dx, dy), 1e-12)
         res = np.where(v, dist - r[:, None], 0.0)
-        s = np.maximum(1.4826 * row_median(np.abs(res), v), 1e-12)
+        ares = np.abs(res)
+        s = np.maximum(1.4826 * row_median(ares, v), 1e-12)
         s = np.where(np.isfinite(s), s, 1.0)
-        a = np.abs(res) / (huber_k * s[:, None])
+        a = ares / (huber_k * s[:, None])
         w = np.where(a <= 1, 1.0, 1.0 / np.maximum(a, 1e-12)) * w0
-        J[..., 0] = -d[..., 0] / dist
-        J[..., 1] = -d[..., 1] / dist
-        J[..., 2] = -1.0
-        Jwt = (J * w[..., None]).transpose(0, 2, 1)
-        step = _solve3(Jwt @ J + np.eye(3) * 1e-15, -(Jwt @ res[..., None])[..., 0])
-        c = c + step[:, :2]
-        r = r + step[:, 2]
-    d = q - c[:, None, :]
-    res = np.where(v, np.hypot(d[..., 0], d[..., 1]) - r[:, None], 0.0)
+        ux, uy = dx / dist, dy / dist  # the Jacobian's rows are (−ux, −uy, −1)
+        wx, wy = w * ux, w * uy
+        step = _solve_sym3((wx * ux).sum(axis=1) + 1e-15, (wx * uy).sum(axis=1), wx.sum(axis=1),
+                           (wy * uy).sum(axis=1) + 1e-15, wy.sum(axis=1), w.sum(axis=1) + 1e-15,
+                           (wx * res).sum(axis=1), (wy * res).sum(axis=1), (w * res).sum(axis=1))
+        cx, cy, r = cx + step[0], cy + step[1], r + step[2]
+    dx, dy = qx - cx[:, None], qy - cy[:, None]
+    res = np.where(v, np.hypot(dx, dy) - r[:, None], 0.0)
     sw = np.maximum(w.sum(axis=1), 1e-12)
     rms2 = (w * res ** 2).sum(axis=1) / sw
-    jtj = (J * w[..., None]).transpose(0, 2, 1) @ J + np.eye(3) * 1e-15
     ok = n >= 3
+    wx, wy = w * ux, w * uy
     with np.errstate(invalid="ignore", divide="ignore"):
-        try:
-            inv = np.linalg.inv(jtj)
-        except np.linalg.LinAlgError:  # a degenerate set (all points on a line or one spot)
-            inv = np.linalg.pinv(jtj)
-        cov_c = (inv[:, 0, 0] + inv[:, 1, 1]) / 2 * rms2 * cnt / np.maximum(cnt - 3, 1) * (cnt / sw)
+        tr = _inverse_trace_xy((wx * ux).sum(axis=1) + 1e-15, (wx * uy).sum(axis=1), wx.sum(axis=1),
+                               (wy * uy).sum(axis=1) + 1e-15, wy.sum(axis=1), w.sum(axis=1) + 1e-15)
+        cov_c = tr / 2 * rms2 * cnt / np.maximum(cnt - 3, 1) * (cnt / sw)
     sd_c = np.sqrt(np.maximum(cov_c, 0.0))
     # sets with fewer than 3 points: their mean and largest distance
-    far = np.where(v, np.hypot(q[..., 0], q[..., 1]), 0.0).max(axis=1, initial=0.0)
-    cx = np.where(ok, c[:, 0] + m[:, 0], m[:, 0])
-    cy = np.where(ok, c[:, 1] + m[:, 1], m[:, 1])
+    far = np.where(v, np.hypot(qx, qy), 0.0).max(axis=1, initial=0.0)
+    cx = np.where(ok, cx + m[:, 0], m[:, 0])
+    cy = np.where(ok, cy + m[:, 1], m[:, 1])
     r = np.where(ok, np.abs(r), far)
     return CircleFits(ok, cx, cy, r, np.where(ok, sd_c, np.nan), n.astype(np.int64))
 
 
-def _solve3(M: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(P, 3)`` solutions of ``P`` 3×3 systems ``M x = b`` by the adjugate (a batched LAPACK call costs more than
-    the arithmetic at this size); a singular system gives non-finite values, which the caller's checks see."""
-    m = M.reshape(-1, 9).T  # m[3 * i + j] = M[:, i, j]
-    c0 = np.stack([m[4] * m[8] - m[5] * m[7], m[5] * m[6] - m[3] * m[8], m[3] * m[7] - m[4] * m[6]], axis=1)
-    c1 = np.stack([m[7] * m[2] - m[8] * m[1], m[8] * m[0] - m[6] * m[2], m[6] * m[1] - m[7] * m[0]], axis=1)
-    c2 = np.stack([m[1] * m[5] - m[2] * m[4], m[2] * m[3] - m[0] * m[5], m[0] * m[4] - m[1] * m[3]], axis=1)
-    det = m[0] * c0[:, 0] + m[1] * c0[:, 1] + m[2] * c0[:, 2]
+def _cofactors(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], d: NDArray[np.float64],
+               e: NDArray[np.float64], f: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """Cofactors ``(C00, C01, C02, C11, C12, C22)`` and determinant of symmetric 3×3 matrices
+    ``[[a, b, c], [b, d, e], [c, e, f]]`` given entry by entry as ``(P,)`` arrays."""
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    return c00, c01, c02, c11, c12, c22, a * c00 + b * c01 + c * c02
+
+
+def _solve_sym3(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], d: NDArray[np.float64],
+                e: NDArray[np.float64], f: NDArray[np.float64], g0: NDArray[np.float64], g1: NDArray[np.float64],
+                g2: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(3, P)`` solutions of ``P`` symmetric systems ``[[a, b, c], [b, d, e], [c, e, f]] x = g`` by the adjugate
+    (at this size a batched LAPACK call or matrix product costs more than the arithmetic); a singular system
+    gives non-finite values, which the caller's checks see."""
+    c00, c01, c02, c11, c12, c22, det = _cofactors(a, b, c, d, e, f)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return (c0 * b[:, :1] + c1 * b[:, 1:2] + c2 * b[:, 2:]) / det[:, None]
+        inv_det = 1.0 / det
+        return np.stack([(c00 * g0 + c01 * g1 + c02 * g2) * inv_det, (c01 * g0 + c11 * g1 + c12 * g2) * inv_det,
+                         (c02 * g0 + c12 * g1 + c22 * g2) * inv_det])
+
+
+def _inverse_trace_xy(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], d: NDArray[np.float64],
+                      e: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(P,)`` sum of the first two diagonal entries of the inverse of each symmetric 3×3 matrix."""
+    c00, _, _, c11, _, _, det = _cofactors(a, b, c, d, e, f)
+    return (c00 + c11) / det
 
 
 def row_median(values: ArrayLike, valid: ArrayLike) -> NDArray[np.float64]:
