@@ -358,27 +358,39 @@ def _geometries(cols: dict[str, NDArray[np.float64]], xy: NDArray[np.float64], j
     ``None`` for a plant without finite points or radius) and the occluded shares, indexed by label − 1."""
     out: list[OutlineGeometry | None] = [None] * n
     f_out = np.full(n, np.nan)
+    P = len(present)
     order = np.argsort(jj, kind="stable")
-    starts = np.searchsorted(jj[order], np.arange(len(present) + 1))
+    starts = np.searchsorted(jj[order], np.arange(P + 1))
+    pts = xy[order].astype(np.float32)
+    rr, cc = np.divmod(flat[order], w)
+    have = starts[1:] > starts[:-1]
+    first = np.minimum(starts[:-1], max(len(order) - 1, 0))
+    box = [np.where(have, f(a, first), 0) for f, a in ((np.minimum.reduceat, cc), (np.minimum.reduceat, rr),
+                                                        (np.maximum.reduceat, cc), (np.maximum.reduceat, rr))]
+    cnt = np.maximum(starts[1:] - starts[:-1], 1)
+    j_sorted = jj[order]
+    mean_c = np.bincount(j_sorted, weights=cc, minlength=P) / cnt
+    mean_r = np.bincount(j_sorted, weights=rr, minlength=P) / cnt
+    c = {k: np.asarray(v).tolist() for k, v in cols.items()}
+    x1, y1, x2, y2 = (b.tolist() for b in box)
+    mc, mr, depth_used = mean_c.tolist(), mean_r.tolist(), use_depth.tolist()
     for q, lab in enumerate(present.tolist()):
-        sel = order[starts[q]:starts[q + 1]]
-        r = float(cols["r"][q])
-        if len(sel) == 0 or not (math.isfinite(r) and math.isfinite(cols["cx"][q]) and math.isfinite(cols["cy"][q])):
+        r = c["r"][q]
+        if not have[q] or not (math.isfinite(r) and math.isfinite(c["cx"][q]) and math.isfinite(c["cy"][q])):
             continue
-        pq = xy[sel].astype(np.float32)
+        pq = pts[starts[q]:starts[q + 1]]
         if len(pq) >= 5:
             (_, _), axes, _ = cv2.fitEllipse(pq)
             dmin, dmax = float(min(axes)), float(max(axes))
         else:
             dmin = dmax = 2 * r
         area = float(cv2.contourArea(cv2.convexHull(pq))) if len(pq) >= 3 else 0.0
-        rr, cc = flat[sel] // w, flat[sel] % w
-        xyxy = (float(cc.min()), float(rr.min()), float(cc.max() + 1), float(rr.max() + 1))
-        tz, sz = float(cols["top"][q]), float(cols["soil_z"][q])
-        out[lab - 1] = OutlineGeometry(float(cols["cx"][q]), float(cols["cy"][q]), r, float(cols["radius_sd"][q]),
-                                       float(cols["centre_sd"][q]), sz, tz, tz - sz, dmin, dmax, area, xyxy,
-                                       (float(cc.mean()), float(rr.mean())), 0, bool(use_depth[q]))
-        f_out[lab - 1] = float(cols["f"][q])
+        tz, sz = c["top"][q], c["soil_z"][q]
+        out[lab - 1] = OutlineGeometry(c["cx"][q], c["cy"][q], r, c["radius_sd"][q], c["centre_sd"][q], sz, tz,
+                                       tz - sz, dmin, dmax, area,
+                                       (float(x1[q]), float(y1[q]), float(x2[q] + 1), float(y2[q] + 1)),
+                                       (mc[q], mr[q]), 0, depth_used[q])
+        f_out[lab - 1] = c["f"][q]
     return out, f_out
 
 
