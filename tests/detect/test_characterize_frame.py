@@ -71,3 +71,35 @@ def test_ray_table_points_and_xyz_at_agree(scene: tuple) -> None:
     got = rt.xyz_at(img["depth_m"], (480, 640), li)
     want = grid.reshape(3, -1)[:, li].T
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6, equal_nan=True)
+
+
+def test_view_boundary_follows_the_image_border_on_the_ground_without_depth(scene: tuple) -> None:
+    cam, img = scene
+    rt = RayTable(cam)
+    no_depth = np.full_like(img["depth_m"], np.nan)
+    xy = rt.view_boundary_xy(no_depth, (480, 640), None, step_px=80)
+    # working pixel (row, col) sits at full-resolution pixel (2 row + 1, 2 col + 1)
+    top = [(1, 2 * c + 1) for c in range(0, 640, 80)]
+    right = [(2 * r + 1, 1279) for r in range(0, 480, 80)]
+    bottom = [(959, 2 * c + 1) for c in range(0, 640, 80)][::-1]
+    left = [(2 * r + 1, 1) for r in range(0, 480, 80)][::-1]
+    uv = np.array([(u, v) for v, u in top + right + bottom + left], dtype=np.float64)
+    np.testing.assert_allclose(xy, cam.pixel_to_ground(uv), atol=1e-6)
+    with_depth = rt.view_boundary_xy(img["depth_m"], (480, 640), None, step_px=80)
+    assert np.isfinite(with_depth).all() and with_depth.shape == xy.shape
+
+
+@pytest.mark.parametrize("band_px", [1, 2])
+def test_border_test_at_full_resolution_matches_the_upsampled_labels(band_px: int) -> None:
+    import cv2
+
+    from rowsight.detect.characterize import _touches_border_full
+
+    rng = np.random.default_rng(band_px)
+    for _ in range(10):
+        lab = rng.integers(0, 5, (48, 64)).astype(np.uint16)
+        mask = rng.random((96, 128)) < 0.5
+        up = cv2.resize(lab, (128, 96), interpolation=cv2.INTER_NEAREST) * mask
+        edge = np.concatenate([up[:band_px].ravel(), up[-band_px:].ravel(), up[:, :band_px].ravel(),
+                               up[:, -band_px:].ravel()])
+        np.testing.assert_array_equal(_touches_border_full(lab, mask, 4, band_px), np.isin(np.arange(1, 5), edge))

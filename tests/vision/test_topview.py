@@ -100,3 +100,29 @@ def test_canopy_height_model_fills_empty_cells() -> None:
     chm = canopy_height_model(flat, np.full(5, 0.1), (3, 3), sigma_cells=1.0)
     assert chm.shape == (3, 3) and np.allclose(chm, 0.1)
     assert canopy_height_model(flat, np.full(5, 0.1), (3, 3), sigma_cells=0.0)[0, 1] == 0.0
+
+
+@pytest.mark.parametrize("edge_x", [0.50, 0.52])
+def test_beyond_the_view_is_unknown_so_a_cut_plant_splits_from_a_whole_one(edge_x: float) -> None:
+    # a whole 16 cm plant and a 14 cm one overlapping it, cut by the view's edge: the sliver left in view is too
+    # thin for a seed when the cells beyond the edge count as soil (one instance: the whole plant is lost with
+    # the cut one); as unknown, the sliver keeps a seed and the two split at their neck
+    pts, h = canopy([(0.30, 0.0, 0.16, 0.12), (0.52, 0.0, 0.14, 0.10)])
+    keep = pts[:, 0] <= edge_x
+    pts, h = pts[keep], h[keep]
+    view = np.array([[-0.5, -0.5], [edge_x + 0.004, -0.5], [edge_x + 0.004, 0.5], [-0.5, 0.5]])
+    params = {"cell_m": 0.01, "min_peak_m": 0.0225, "neck_ratio": 0.8, "height_m": h, "height_neck_ratio": 0.9,
+              "peak_window_m": 0.03, "core_min_peak_m": 0.045}
+    assert topview_instances(pts, **params).n == 1
+    tv = topview_instances(pts, **params, view_xy_m=view)
+    assert tv.n == 2
+    whole = tv.point_labels[np.hypot(pts[:, 0] - 0.30, pts[:, 1]) < 0.12]
+    cut = tv.point_labels[np.hypot(pts[:, 0] - 0.30, pts[:, 1]) > 0.17]
+    assert len(set(whole.tolist())) == 1 and whole[0] not in set(cut.tolist())
+
+
+def test_a_view_polygon_without_area_changes_nothing() -> None:
+    pts = np.vstack([disc_points(0.0, 0.0, 0.15), disc_points(0.28, 0.0, 0.15)])
+    a = topview_instances(pts)
+    b = topview_instances(pts, view_xy_m=np.array([[0.0, 0.0], [np.nan, 1.0]]))
+    np.testing.assert_array_equal(a.point_labels, b.point_labels)

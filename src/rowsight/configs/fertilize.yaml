@@ -33,7 +33,9 @@ characterizer:
   topview_height_sigma_m: 0.01
   topview_peak_window_m: 0.03
   topview_core_min_peak_m: 0.045
+  topview_border_unknown: true
   drop_border_plants: true
+  border_at_full_resolution: true
   border_margin_px: 0
   occ_reach_px: 2
   occ_depth_m: 0.02

@@ -148,10 +148,20 @@ class CharacterizerConfig:
         topview_height_sigma_m: Smoothing of the canopy height model, metres.
         topview_peak_window_m: Half-width of the window a top-view seed must be the deepest of, metres (0: the
             plant spacing). Smaller keeps the seed of a small plant beside a big one.
+        topview_border_unknown: Beyond the image border the top view is unknown, not soil: a plant cut by the
+            border keeps a seed as deep as its visible width and splits from a whole neighbour at their neck
+            (the joined instance would touch the border and be dropped with the neighbour).
         max_tip_ratio: Outline sectors beyond this times the median tip distance are not the plant's (0: off).
         drop_border_plants: Leave out plants whose mask touches the image border.
-        border_margin_px: Width of that border at the working resolution, pixels (0: the outermost working
-            pixel, i.e. the plant's mask reaches the image's outer 1-2 px).
+        border_at_full_resolution: Whether a plant touches the border is decided on its full-resolution pixels
+            (the vegetation mask under its label), not on its working-resolution box: a plant 1 px from the
+            border is whole, though its working pixels (2 px wide at ``work_scale`` ½) reach the edge.
+        border_margin_px: Width of that border at the working resolution, pixels (0: the outermost pixel, at
+            full resolution with ``border_at_full_resolution``, else the outermost working pixel, i.e. the
+            image's outer 1-2 px). ``topview_border_unknown`` and ``border_at_full_resolution`` were chosen on
+            tuning seeds 100–111 (class accuracy, worst seed, 0.967 → 0.982; radius error unchanged, 1.42 →
+            1.43 %) and checked on seeds 112–119 (worst 0.960 either way, pooled 0.983 → 0.991): most misses
+            left were a whole plant joined to a neighbour cut by the border, and plants 1 px from it.
         occ_reach_px: Occlusion test: how far outside an outline pixel to look for a nearer plant, full pixels.
         occ_depth_m: Occlusion test: how much nearer (z-depth) that vegetation must be, metres.
         occ_gain: Radius scale ``1 + occ_gain · f`` for an occluded share ``f`` (0: off).
@@ -200,7 +210,9 @@ class CharacterizerConfig:
     topview_height_sigma_m: float = bounded(0.01, ge=0.0, le=0.2, unit="m")
     topview_peak_window_m: float = bounded(0.03, ge=0.0, le=1.0, unit="m")
     topview_core_min_peak_m: float = bounded(0.045, ge=0.0, le=1.0, unit="m")
+    topview_border_unknown: bool = True
     drop_border_plants: bool = True
+    border_at_full_resolution: bool = True
     border_margin_px: int = bounded(0, ge=0, le=100, unit="px")
     occ_reach_px: int = bounded(2, ge=1, le=10, unit="px")
     occ_depth_m: float = bounded(0.02, ge=0.0, le=5.0, unit="m")
@@ -389,7 +401,9 @@ class PlantCharacterizer:
                                core_height_m=cfg.topview_core_height_m,
                                height_sigma_m=cfg.topview_height_sigma_m,
                                peak_window_m=cfg.topview_peak_window_m or None,
-                               core_min_peak_m=cfg.topview_core_min_peak_m)
+                               core_min_peak_m=cfg.topview_core_min_peak_m,
+                               view_xy_m=self._ray_table(camera).view_boundary_xy(depth, m.shape, soil_fit)
+                               if cfg.topview_border_unknown else None)
         if tv.n == 0:
             return np.zeros(m.shape, np.uint16), 0
         dtype = np.uint16 if tv.n < 65535 else np.int32
@@ -413,10 +427,14 @@ class PlantCharacterizer:
         boxes = _label_boxes(labels, n)
         m = cfg.border_margin_px
         present = boxes[:, 2] > boxes[:, 0]
-        border = present & ((boxes[:, 0] <= m) | (boxes[:, 1] <= m) | (boxes[:, 2] >= ww - m) | (boxes[:, 3] >= hh - m))
-        keep = np.r_[False, present & ~(border & cfg.drop_border_plants)]
         reach = 2 * (getattr(self, "_core_px", 0) // 2) + 3
         lab_full = full_labels(labels, mask, reach)
+        if cfg.border_at_full_resolution:
+            border = present & _touches_border_full(labels, mask, n, 1 + round(m * mask.shape[1] / ww))
+        else:
+            border = present & ((boxes[:, 0] <= m) | (boxes[:, 1] <= m) | (boxes[:, 2] >= ww - m)
+                                | (boxes[:, 3] >= hh - m))
+        keep = np.r_[False, present & ~(border & cfg.drop_border_plants)]
         params = FrameGeometryParams(
             bins=cfg.angular_bins, edge_offset_px=cfg.edge_offset_px, edge_height_ratio=cfg.edge_height_ratio,
             edge_height_ratio_sd=cfg.edge_height_ratio_sd, max_tip_ratio=cfg.max_tip_ratio,
@@ -531,6 +549,22 @@ def _inner(labels: NDArray[np.integer]) -> NDArray[np.integer]:
     else:
         lo, hi = ndimage.grey_erosion(labels, size=3), ndimage.grey_dilation(labels, size=3)
     return np.where(lo == hi, labels, 0)
+
+
+def _touches_border_full(labels: NDArray[np.integer], mask: NDArray[np.bool_], n: int, band_px: int
+                         ) -> NDArray[np.bool_]:
+    """``(n,)`` whether each working label, carried up to full resolution (nearest, as ``cv2.resize``) and kept
+    on the full-resolution *mask*, has a pixel in the image's outer *band_px* full pixels."""
+    H, W = mask.shape
+    hh, ww = labels.shape
+    rows = np.r_[np.arange(band_px), np.arange(H - band_px, H)]
+    cols = np.r_[np.arange(band_px), np.arange(W - band_px, W)]
+    r_of, c_of = (np.arange(H) * hh) // H, (np.arange(W) * ww) // W  # the working pixel nearest-upsampling takes
+    lab = np.asarray(labels)
+    edge = np.concatenate([lab[r_of[rows]][:, c_of][mask[rows]], lab[r_of][:, c_of[cols]][mask[:, cols]]])
+    hit = np.zeros(n + 1, bool)
+    hit[edge] = True
+    return hit[1:]
 
 
 def _label_boxes(labels: NDArray[np.integer], n: int) -> NDArray[np.int64]:

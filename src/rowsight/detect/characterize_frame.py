@@ -109,6 +109,27 @@ class RayTable:
             out[k] += self.origin[k]
         return out.T
 
+    def view_boundary_xy(self, depth: NDArray[np.float32], work_hw: tuple[int, int],
+                         soil: tuple[float, float, float] | None, step_px: int = 4) -> NDArray[np.float64]:
+        """``(K, 2)`` robot-frame ``(x, y)`` of every *step_px*-th working pixel on the image border, in order
+        around it: what the camera sees there (its depth; without one, the soil plane ``z = a·x + b·y + c``,
+        or ``z = 0``, along the pixel's ray). The boundary of the visible surface seen from above."""
+        hh, ww = work_hw
+        top = np.arange(0, ww, step_px)
+        right = np.arange(0, hh, step_px)
+        li = np.concatenate([top, right * ww + ww - 1, (hh - 1) * ww + top[::-1], right[::-1] * ww])
+        xy = self.xyz_at(depth, work_hw, li, dims=2).copy()
+        miss = ~np.isfinite(xy).all(axis=1)
+        if miss.any():
+            _, r = self.grid(work_hw)
+            ray = np.stack([r[k].reshape(-1)[li[miss]] for k in range(3)], axis=1).astype(np.float64)
+            a, b, c = soil if soil is not None else (0.0, 0.0, 0.0)
+            o = self.origin
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lam = (a * o[0] + b * o[1] + c - o[2]) / (ray[:, 2] - a * ray[:, 0] - b * ray[:, 1])
+            xy[miss] = np.where((lam > 0)[:, None], o[:2] + lam[:, None] * ray[:, :2], np.nan)
+        return xy
+
     def points(self, depth: NDArray[np.float32], work_hw: tuple[int, int]) -> NDArray[np.float32]:
         """``(3, h, w)`` robot-frame points of the working grid's pixels from their nearest full-resolution depth
         (NaN without a depth)."""

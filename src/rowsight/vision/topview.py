@@ -16,6 +16,11 @@ soil, a *canopy height model* (the highest point per cell, smoothed over the emp
 centre); each instance of the outline split is split again at the necks of the core. A small plant beside a
 big one has a shallower seed than the big plant a few centimetres away, so a small ``peak_window_m`` keeps its
 seed (the seeds are still thinned to ``min_spacing_m`` and every split passes the neck test).
+
+**The view's edge.** A plant cut by the image border leaves a sliver in view; measured against soil on every
+side it is too thin for a seed, joins its whole neighbour, and the joined instance — touching the border — is
+dropped with it. Given the boundary of the view (``view_xy_m``), the cells beyond it are *unknown*: the sliver's
+depth is measured only against soil that was seen, as if the plant went on, and it splits off at its neck.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from numpy.typing import NDArray
 from rowsight.core.arrays import frozen
 from rowsight.core.errors import InputError
 from rowsight.vision.instances import distance_to_soil, split_touching
-from rowsight.vision.morphology import close_mask, fill_small_holes, open_mask
+from rowsight.vision.morphology import close_mask, disk, fill_small_holes, open_mask
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,8 +70,8 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
                       neck_ratio: float = 0.7, max_cells: int = 4_000_000,
                       height_m: NDArray[np.floating] | None = None, height_neck_ratio: float = 0.0,
                       core_height_m: float = 0.02, height_sigma_m: float = 0.01,
-                      peak_window_m: float | None = None, core_min_peak_m: float | None = None
-                      ) -> TopViewInstances:
+                      peak_window_m: float | None = None, core_min_peak_m: float | None = None,
+                      view_xy_m: NDArray[np.floating] | None = None) -> TopViewInstances:
     """Split vegetation points into plants in a top view (module docstring).
 
     Args:
@@ -93,6 +98,11 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
             (``None``: *min_spacing_m*; see :func:`~rowsight.vision.instances.split_touching`).
         core_min_peak_m: Least inscribed radius of a seed of the core split, metres (``None``: *min_peak_m*).
             Higher keeps a partly hidden plant, whose visible core is thin and lobed, in one piece.
+        view_xy_m: ``(K, 2)`` the boundary of what the camera sees (the image border's points, in order), or
+            ``None``. Cells outside it are *unknown*, not soil: a plant cut by the border is measured as if it
+            went on beyond it, so its seed is as deep as its visible width allows and it splits from a whole
+            neighbour at their neck instead of joining it (the joined instance would touch the border and be
+            dropped with it). ``None`` treats everything off the points as soil.
 
     Raises:
         InputError: Bad shapes or parameters, or a grid over *max_cells*.
@@ -129,21 +139,45 @@ def topview_instances(xy_m: NDArray[np.floating], *, cell_m: float = 0.005, clos
     d_open = 2 * round(open_m / cell_m / 2) + 1
     if d_open >= 3:
         occ = open_mask(occ, d_open)
+    unknown = None if view_xy_m is None else _outside_view(view_xy_m, lo, cell_m, (rows, cols), max(d_close, 3))
     inst = split_touching(occ, min_distance_px=min_spacing_m / cell_m, min_peak_px=min_peak_m / cell_m,
-                          neck_ratio=neck_ratio)
+                          neck_ratio=neck_ratio, distance=_distance(occ, unknown))
     if height_m is not None and height_neck_ratio > 0 and len(inst):
         chm = canopy_height_model(flat, np.asarray(height_m, np.float64)[ok], (rows, cols), height_sigma_m / cell_m)
         core = fill_small_holes(occ & (chm >= core_height_m), rows * cols)  # every enclosed hole
         core_peak = min_peak_m if core_min_peak_m is None else core_min_peak_m
         window = None if peak_window_m is None else peak_window_m / cell_m
         inst = split_touching(occ, min_distance_px=min_spacing_m / cell_m, min_peak_px=core_peak / cell_m,
-                              neck_ratio=height_neck_ratio, components=inst, distance=distance_to_soil(core),
+                              neck_ratio=height_neck_ratio, components=inst, distance=_distance(core, unknown),
                               peak_window_px=window)
     grid = np.asarray(inst.labels).astype(np.int32)
     out[ok] = grid.reshape(-1)[flat]
     cells = np.zeros(len(p), np.int64)
     cells[ok] = flat
     return TopViewInstances(out, cells, grid, lo, cell_m, len(inst))
+
+
+def _outside_view(view_xy_m: NDArray[np.floating], lo: NDArray[np.float64], cell_m: float,
+                  shape: tuple[int, int], grow_cells: int) -> NDArray[np.bool_] | None:
+    """``shape`` bool: the grid cells outside the polygon *view_xy_m*, grown by a disc of *grow_cells*
+    (the gap the closing fills: a sliver of soil cells between the border's points and the plant's cells is
+    rounding, not soil); ``None`` if the polygon has no area."""
+    v = np.asarray(view_xy_m, dtype=np.float64).reshape(-1, 2)
+    v = v[np.isfinite(v).all(axis=1)]
+    if len(v) < 3:
+        return None
+    inside = np.zeros(shape, np.uint8)
+    cv2.fillPoly(inside, [np.round((v - lo) / cell_m - 0.5).astype(np.int32).reshape(-1, 1, 2)], 1)
+    return cv2.dilate((inside == 0).view(np.uint8), disk(grow_cells)) > 0
+
+
+def _distance(mask: NDArray[np.bool_], unknown: NDArray[np.bool_] | None) -> NDArray[np.float32]:
+    """Distance to the nearest soil cell within *mask* (0 outside it); *unknown* cells are not soil."""
+    if unknown is None:
+        return distance_to_soil(mask)
+    d = distance_to_soil(mask | unknown)
+    d[~mask] = 0.0
+    return d
 
 
 def canopy_height_model(flat: NDArray[np.int64], height_m: NDArray[np.float64], shape: tuple[int, int],
