@@ -153,8 +153,8 @@ SECTIONS: tuple[Section, ...] = (
     ),
     Section(
         "Fertilizing: the whole pipeline on simulated strips (paper 001)",
-        "python bench/sim_fertilize.py --seeds 0-29 --scenes /tmp/fscenes --json bench/results/sim_fertilize.json "
-        "--markdown bench/results/sim_fertilize.md",
+        "python bench/sim_fertilize.py --seeds 0-29 --scenes /tmp/fscenes --repeats 3 "
+        "--json bench/results/sim_fertilize.json --markdown bench/results/sim_fertilize.md",
         "`rowsight simulate strips --seed N --frames 8` (the tilted camera's height, pitch, roll and distortion, "
         "palettes, plant shapes and light drawn from the seed), then the CLI `rowsight fertilize SCENE --threads 1` "
         "in a child process pinned to one CPU, then `rowsight eval fertilize`, per report seed (0–29). The "
@@ -453,9 +453,11 @@ def _fertilize_rows(d: dict[str, Any]) -> list[str]:
         return f"{fmt.format(s[k]['worst'])} / {fmt.format(s[k]['median'])}"
 
     met = ", ".join(f"{k} {'met' if v[3] else 'not met'}" for k, v in f.items())
+    runs = max(len(r.get("ms_per_frame_runs", [0])) for r in d["rows"])
+    best = f", the fastest of {runs} runs per seed" if runs > 1 else ""
     return [f"| Fertilizing in simulation: tilted camera, 4 classes, arm (30 strips never tuned on) | "
             f"{len(d['rows'])} | class accuracy {wm('class_accuracy', '{:.3f}')}, e_R {wm('e_R_pct')} %, e_X "
-            f"{wm('e_X_pct')} %, e_Y {wm('e_Y_pct')} %, {wm('ms_per_frame', '{:.0f}')} ms/frame on one core "
+            f"{wm('e_X_pct')} %, e_Y {wm('e_Y_pct')} %, {wm('ms_per_frame', '{:.0f}')} ms/frame on one core{best} "
             f"({met}); plants treated twice {s['treated_twice']} | the paper: accuracy 0.905, errors < 3 %, "
             f"920 ms; decoding the frames {s['decode_ms']['median']:.0f} ms |"]
 

@@ -10,8 +10,12 @@ NIR and depth) on the same core in the same process: the physical floor of readi
 Seeds 100-119 are the tuning set (characterizer settings, the NDVI threshold); report seeds (default 0-29)
 were never tuned on.
 
-    python bench/sim_fertilize.py --seeds 0-29 --scenes /tmp/fscenes --json bench/results/sim_fertilize.json \
-        --markdown bench/results/sim_fertilize.md
+    python bench/sim_fertilize.py --seeds 0-29 --scenes /tmp/fscenes --repeats 3 \
+        --json bench/results/sim_fertilize.json --markdown bench/results/sim_fertilize.md
+
+``--repeats N`` runs the CLI N times per seed and reports the fastest run's time per frame (every run must
+score the same; the first runs' times are given beside): on a shared machine other load slows single runs
+by up to 1.8× (seed 26 took 84 ms per frame in one report run, 47 ms in a quiet one).
 """
 
 from __future__ import annotations
@@ -59,11 +63,8 @@ def decode_ms(scene_dir: Path) -> float:
     return statistics.median(times)
 
 
-def one_seed(seed: int, scenes: Path, work: Path, frames: int, depth: bool, ndvi: str) -> dict[str, Any]:
-    scene = scenes / f"strips{seed}{'' if depth else '_nodepth'}"
-    if not (scene / "scene.json").is_file():
-        simulate_strips_scene(scene, seed=seed, frames=frames, depth=depth)
-    run = work / f"run{seed}"
+def _cli_run(seed: int, scene: Path, run: Path, ndvi: str) -> float:
+    """One fresh ``rowsight fertilize`` run of *scene* into *run*, pinned to one core; its wall time (s)."""
     if run.exists():
         shutil.rmtree(run)  # a fresh run: an earlier one there would be resumed from its ledger
     cmd = [sys.executable, "-m", "rowsight", "fertilize", str(scene), "--out", str(run), "--threads", "1",
@@ -73,13 +74,35 @@ def one_seed(seed: int, scenes: Path, work: Path, frames: int, depth: bool, ndvi
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"seed {seed}: {' '.join(cmd)} failed:\n{proc.stderr[-2000:]}")
+    return wall
+
+
+def one_seed(seed: int, scenes: Path, work: Path, frames: int, depth: bool, ndvi: str,
+             repeats: int = 1) -> dict[str, Any]:
+    scene = scenes / f"strips{seed}{'' if depth else '_nodepth'}"
+    if not (scene / "scene.json").is_file():
+        simulate_strips_scene(scene, seed=seed, frames=frames, depth=depth)
+    run = work / f"run{seed}"
+    wall = _cli_run(seed, scene, run, ndvi)
     ev = evaluate_fertilize(read_strips_scene(scene), read_fertilize_run(run))
     d = ev.to_dict()
+    # repeated runs time the same work again (the run is deterministic: the scores must not move); the
+    # fastest is the least disturbed by the other load on a shared machine
+    ms_runs = [d["ms_per_frame"]]
+    for _ in range(repeats - 1):
+        _cli_run(seed, scene, run, ndvi)
+        again = evaluate_fertilize(read_strips_scene(scene), read_fertilize_run(run)).to_dict()
+        moved = [k for k in KEYS if "ms" not in k and again[k] != d[k]]
+        if moved:
+            raise SystemExit(f"seed {seed}: a repeated run scored differently ({', '.join(moved)})")
+        ms_runs.append(again["ms_per_frame"])
+    d["ms_per_frame"] = min(ms_runs)
     row: dict[str, Any] = {"seed": seed, **{k: d[k] for k in KEYS}, "plant_views": ev.plant_views,
                            "plants_needing": ev.plants_needing, "plants_needing_treated": ev.plants_needing_treated,
                            "plants_treated_not_needing": ev.plants_treated_not_needing,
                            "treated_twice": ev.treated_twice, "needed_ml": ev.needed_ml, "applied_ml": ev.applied_ml,
-                           "cli_wall_s": wall, "frames": len(read_strips_scene(scene).frames)}
+                           "cli_wall_s": wall, "frames": len(read_strips_scene(scene).frames),
+                           "ms_per_frame_runs": ms_runs}
     _one_core()
     row["decode_ms"] = decode_ms(scene)
     row["ms_vs_decode"] = row["ms_per_frame"] / row["decode_ms"] if row["decode_ms"] else float("nan")
@@ -144,6 +167,13 @@ def markdown(rows: list[dict[str, Any]], summary: dict[str, Any], command: str) 
         lines.append(f"| {k} | {op} {b:g} | {w:.3f} | {s['median']:.3f} | {s['min']:.3f}–{s['max']:.3f} | "
                      f"{summary['pooled'][k]:.3f} | {'yes' if ok else '**no**'} |")
     r = summary["ms_vs_decode"]
+    runs = max(len(row.get("ms_per_frame_runs", [0])) for row in rows)
+    if runs > 1:
+        first = [row["ms_per_frame_runs"][0] for row in rows]
+        lines += ["", f"ms/frame: the fastest of {runs} identical CLI runs per seed (the scores of every run agree). "
+                  f"The first runs alone: median {statistics.median(first):.1f}, worst {max(first):.1f} ms; the "
+                  f"largest spread between one seed's runs: "
+                  f"{max(max(x['ms_per_frame_runs']) / min(x['ms_per_frame_runs']) for x in rows):.2f}×."]
     lines += ["", f"Characterisation per frame is {r['median']:.1f}× (worst {r['worst']:.1f}×) the time to decode the "
               f"frame's images on the same core. Plants treated twice: {summary['treated_twice']}. Plants needing "
               f"fertilizer that were treated: {summary['needing_treated_pct']:.1f} %; treated without need: "
@@ -159,6 +189,8 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument("--no-depth", action="store_true", help="Scenes without depth (the RGB-only geometry).")
     ap.add_argument("--ndvi", default="auto", help="auto, bands or map.")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="CLI runs per seed; ms_per_frame is the fastest run's (the others are listed).")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
     args = ap.parse_args()
@@ -166,7 +198,7 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     rows = []
     for seed in args.seeds:
-        rows.append(one_seed(seed, args.scenes, work, args.frames, not args.no_depth, args.ndvi))
+        rows.append(one_seed(seed, args.scenes, work, args.frames, not args.no_depth, args.ndvi, args.repeats))
         print(json.dumps(rows[-1]), flush=True)
     summary = summarise(rows)
     command = "python bench/sim_fertilize.py " + " ".join(sys.argv[1:])

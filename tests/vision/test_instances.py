@@ -220,3 +220,21 @@ def test_peaks_of_a_given_distance_outside_every_component_are_not_seeds() -> No
     assert not (mask & (lab == 0)).any() and not (~mask & (lab > 0)).any()
     for i in range(len(inst)):
         assert inst.areas_px[i] == int((lab == i + 1).sum())
+
+
+def test_distance_is_exact_so_the_same_mask_always_gives_the_same_bits() -> None:
+    # OpenCV's exact transform may differ in the last bit between calls; the squared distances of an exact
+    # transform are integers, and their square roots are what distance_to_soil returns, bit for bit
+    from scipy import ndimage
+
+    rng = np.random.default_rng(5)
+    mask = discs(*[(float(rng.uniform(0, 260)), float(rng.uniform(0, 140)), float(rng.uniform(5, 40)))
+                   for _ in range(12)])
+    d = distance_to_soil(mask)
+    sq = ndimage.distance_transform_edt(mask) ** 2
+    np.testing.assert_array_equal(d, np.sqrt(np.rint(sq)).astype(np.float32))
+    buf = np.zeros(mask.size + 7, np.uint8)
+    for offset in range(4):  # the same mask in buffers at other alignments
+        view = buf[offset:offset + mask.size].reshape(mask.shape)
+        view[:] = mask
+        np.testing.assert_array_equal(distance_to_soil(view), d)

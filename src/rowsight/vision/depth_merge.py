@@ -58,6 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from rowsight.core.config import bounded, check_fields
 from rowsight.core.errors import InputError
 from rowsight.vision.fragments import box_gaps
+from rowsight.vision.instances import distance_to_soil
 from rowsight.vision.morphology import close_mask
 from rowsight.vision.plant_geometry import plant_geometry
 
@@ -145,8 +146,7 @@ def _within(mask: NDArray[np.bool_], radius_px: float) -> NDArray[np.bool_]:
     """Pixels within *radius_px* (Euclidean) of *mask*: a dilation by a disk, through a distance transform."""
     if not mask.any():
         return np.zeros(mask.shape, bool)
-    dist = cv2.distanceTransform((~mask).view(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return dist <= radius_px
+    return distance_to_soil(~mask) <= radius_px  # the same bits every call (see distance_to_soil)
 
 
 def _zone(lab: NDArray[np.int64], free: NDArray[np.bool_], reach_px: int) -> tuple[NDArray[np.bool_], ...]:

@@ -69,9 +69,17 @@ def distance_to_soil(mask: NDArray[np.generic]) -> NDArray[np.float32]:
 
     0 off the mask; pixels outside the image count as mask (a component cut by the border is not thinned
     at the cut).
+
+    The same mask always gives the same bits. OpenCV's exact transform can differ in the last float32 bit
+    from call to call (its square root takes a vector or a scalar path depending on where the buffer lies in
+    memory), and a one-bit tie decides which of two equal peaks is a seed. The squared distances of an exact
+    transform are integers, so they are recovered by rounding and their square roots taken by NumPy.
     """
     m = np.ascontiguousarray(np.asarray(mask) != 0).view(np.uint8)
-    return cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    d = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    np.multiply(d, d, out=d)
+    np.rint(d, out=d)
+    return np.sqrt(d, out=d)
 
 
 def _peak_mask(dist: NDArray[np.float32], min_distance_px: float, min_peak_px: float) -> NDArray[np.bool_]:
