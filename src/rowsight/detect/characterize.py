@@ -424,14 +424,15 @@ class PlantCharacterizer:
         instances whose working box touches the border are ``_CUT`` (with ``drop_border_plants``)."""
         cfg = self.config
         hh, ww = labels.shape
-        boxes = _label_boxes(labels, n)
+        count = np.bincount(labels.reshape(-1), minlength=n + 1)[1:]  # working pixels per label
         m = cfg.border_margin_px
-        present = boxes[:, 2] > boxes[:, 0]
+        present = count > 0
         reach = 2 * (getattr(self, "_core_px", 0) // 2) + 3
         lab_full = full_labels(labels, mask, reach)
         if cfg.border_at_full_resolution:
             border = present & _touches_border_full(labels, mask, n, 1 + round(m * mask.shape[1] / ww))
         else:
+            boxes = _label_boxes(labels, n)
             border = present & ((boxes[:, 0] <= m) | (boxes[:, 1] <= m) | (boxes[:, 2] >= ww - m)
                                 | (boxes[:, 3] >= hh - m))
         keep = np.r_[False, present & ~(border & cfg.drop_border_plants)]
@@ -443,7 +444,7 @@ class PlantCharacterizer:
             centre_passes=cfg.centre_passes, radius_weights=tuple(cfg.radius_weights),
             tip_drop=cfg.tip_drop)
         geos, occ = frame_geometry(lab_full, n, keep, mask, self._ray_table(camera), depth, soil_fit, params)
-        area = np.bincount(labels.reshape(-1), minlength=n + 1)[1:] * (mask.shape[0] * mask.shape[1] / (hh * ww))
+        area = count * (mask.shape[0] * mask.shape[1] / (hh * ww))
         out: list[OutlineGeometry | object | None] = []
         for i, g in enumerate(geos):
             if border[i] and cfg.drop_border_plants:

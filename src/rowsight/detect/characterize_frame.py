@@ -87,19 +87,14 @@ class RayTable:
                   cols: NDArray[np.intp]) -> NDArray[np.float64]:
         """``(N, 2)`` robot-frame ``(x, y)`` of working pixels ``(rows, cols)`` from their nearest full-resolution
         depth (NaN rows without one)."""
-        return self.xyz(depth, work_hw, rows, cols, dims=2)
-
-    def xyz(self, depth: NDArray[np.float32], work_hw: tuple[int, int], rows: NDArray[np.intp],
-            cols: NDArray[np.intp], dims: int = 3) -> NDArray[np.float64]:
-        """``(N, dims)`` robot-frame ``(x, y, z)`` (the first *dims* of them) of working pixels ``(rows, cols)``
-        from their nearest full-resolution depth (NaN rows without one)."""
         li = np.asarray(rows, np.intp) * work_hw[1] + np.asarray(cols, np.intp)
-        return self.xyz_at(depth, work_hw, li, dims)
+        return self.xyz_at(depth, work_hw, li, dims=2)
 
     def xyz_at(self, depth: NDArray[np.float32], work_hw: tuple[int, int], li: NDArray[np.intp],
                dims: int = 3) -> NDArray[np.float64]:
-        """As :meth:`xyz`, of the working pixels at flat indices *li* (``row * w + col``); each column of the
-        ``(N, dims)`` result is contiguous (a transposed ``(dims, N)`` array)."""
+        """``(N, dims)`` robot-frame ``(x, y, z)`` (the first *dims* of them) of the working pixels at flat
+        indices *li* (``row * w + col``) from their nearest full-resolution depth (NaN rows without one); each
+        column of the result is contiguous (a transposed ``(dims, N)`` array)."""
         flat, r = self.grid(work_hw)
         d = depth.reshape(-1)[flat.reshape(-1)[li]].astype(np.float64)
         d[~(d > 0)] = np.nan
@@ -118,7 +113,7 @@ class RayTable:
         top = np.arange(0, ww, step_px)
         right = np.arange(0, hh, step_px)
         li = np.concatenate([top, right * ww + ww - 1, (hh - 1) * ww + top[::-1], right[::-1] * ww])
-        xy = self.xyz_at(depth, work_hw, li, dims=2).copy()
+        xy = self.xyz_at(depth, work_hw, li, dims=2)  # a fresh array: filled in place below
         miss = ~np.isfinite(xy).all(axis=1)
         if miss.any():
             _, r = self.grid(work_hw)
