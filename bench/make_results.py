@@ -158,7 +158,8 @@ SECTIONS: tuple[Section, ...] = (
         "`rowsight simulate strips --seed N --frames 8` (the tilted camera's height, pitch, roll and distortion, "
         "palettes, plant shapes and light drawn from the seed), then the CLI `rowsight fertilize SCENE --threads 1` "
         "in a child process pinned to one CPU, then `rowsight eval fertilize`, per report seed (0–29). The "
-        "characterizer's settings and the NDVI threshold were chosen on seeds 100–119.",
+        "characterizer's settings and the NDVI threshold were chosen on seeds 100–119; its radius model "
+        "(`models/radius.json`) was trained on seeds 300–539.",
         "sim_fertilize.md",
     ),
     Section(

@@ -93,7 +93,7 @@ def test_view_boundary_follows_the_image_border_on_the_ground_without_depth(scen
 def test_border_test_at_full_resolution_matches_the_upsampled_labels(band_px: int) -> None:
     import cv2
 
-    from rowsight.detect.characterize import _touches_border_full
+    from rowsight.detect.characterize_border import touches_border_full
 
     rng = np.random.default_rng(band_px)
     for _ in range(10):
@@ -102,4 +102,4 @@ def test_border_test_at_full_resolution_matches_the_upsampled_labels(band_px: in
         up = cv2.resize(lab, (128, 96), interpolation=cv2.INTER_NEAREST) * mask
         edge = np.concatenate([up[:band_px].ravel(), up[-band_px:].ravel(), up[:, :band_px].ravel(),
                                up[:, -band_px:].ravel()])
-        np.testing.assert_array_equal(_touches_border_full(lab, mask, 4, band_px), np.isin(np.arange(1, 5), edge))
+        np.testing.assert_array_equal(touches_border_full(lab, mask, 4, band_px), np.isin(np.arange(1, 5), edge))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rowsight.apps.simulate import simulate_strips_scene
-from rowsight.eval.fertilize import _complete_views, evaluate_fertilize
+from rowsight.eval.fertilize import complete_views, evaluate_fertilize
 from rowsight.io.fertilize_run import append_observations, read_fertilize_run, write_summary, write_treatments
 from rowsight.io.strips_scene import StripsScene, read_strips_scene
 from rowsight.sim.strips import StripsSceneConfig
@@ -31,7 +31,7 @@ def _write_run(run: Path, scene: StripsScene, radius_scale: float = 1.0, dx_m: f
     n = 0
     for k, fr in enumerate(scene.frames):
         rows = []
-        for pid in sorted(_complete_views(scene, k)):
+        for pid in sorted(complete_views(scene, k)):
             p = gt.get(pid)
             if p is None:
                 continue

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -106,6 +107,40 @@ def leaf(
                       min_samples_leaf=min_samples_leaf, segmentation=Segmentation.preset(segmentation),
                       cache=cache, seed=seed, command=command)
     typer.echo(f"wrote {out} ({meta.get('bytes', 0) / 1e6:.1f} MB)")
+
+
+@train_app.command("radius")
+def radius(
+    out: Annotated[Path, typer.Option("--out", help="The .onnx radius model to write (a .json of its provenance "
+                                                    "and cross-validated errors beside it).")],
+    seeds: Annotated[str, typer.Option(help="Simulated strips seeds (not the benches' 0-29 or 100-119).")]
+    = "300-539",
+    work: Annotated[Path, typer.Option(help="Folder of the simulated scenes (reused when there).")]
+    = Path("runs/radius_scenes"),
+    frames: Annotated[int, typer.Option(help="Stops per scene.")] = 8,
+    trees: Annotated[int, typer.Option(help="Boosted trees.")] = 400,
+    depth: Annotated[int, typer.Option(help="Depth of each tree.")] = 4,
+    max_change: Annotated[float, typer.Option(help="The correction is clipped to 1 ± this.")] = 0.1,
+    folds: Annotated[int, typer.Option(help="Cross-validation folds (whole scenes).")] = 5,
+) -> None:
+    """Train the fertilizing characterizer's radius correction on simulated strips; write ONNX.
+
+    The shipped model: rowsight train radius --out src/rowsight/models/radius.onnx
+    """
+    from rowsight.cli.progress import progress_bar
+    from rowsight.train.cropweed import parse_seeds
+    from rowsight.train.radius import RadiusTraining, train_radius
+
+    if not 0 <= max_change < 1:
+        raise InputError("--max-change", "a value in [0, 1)", str(max_change))
+    job = RadiusTraining(out, parse_seeds(seeds, "--seeds"), work, frames, trees, depth, max_change=max_change,
+                         folds=folds)
+    command = "rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    with progress_bar("training") as progress:
+        path = train_radius(job, command, lambda _what, i, n: progress(i, n))
+    cv = json.loads(path.with_suffix(".json").read_text())["cross_validation"]
+    typer.echo(f"wrote {path}: cross-validated e_R {cv['before']['e_R_pct']:.2f} -> {cv['after']['e_R_pct']:.2f} % "
+               f"(worst scene {cv['before']['e_R_pct_worst_scene']:.2f} -> {cv['after']['e_R_pct_worst_scene']:.2f})")
 
 
 def _width_range(text: str | None) -> tuple[int, int] | None:

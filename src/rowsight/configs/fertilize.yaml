@@ -37,6 +37,7 @@ characterizer:
   drop_border_plants: true
   border_at_full_resolution: true
   border_margin_px: 0
+  border_trim: true
   occ_reach_px: 2
   occ_depth_m: 0.02
   occ_gain: 0.0
@@ -47,6 +48,7 @@ characterizer:
   tip_drop: 0.25
   radius_sd_scale: 1.15
   radius_sd_floor_m: 0.001
+  radius_model: shipped
 fertilize:
   order: paper
   radial_clearance_m: 0.03

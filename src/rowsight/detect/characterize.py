@@ -68,6 +68,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -78,6 +79,7 @@ from rowsight.core.config import bounded, check_fields
 from rowsight.core.detections import Detections
 from rowsight.core.errors import InputError
 from rowsight.core.plants import Plants
+from rowsight.detect.characterize_border import TRIMMED_RADIUS_SD, touches_border_full, trim_border_appendages
 from rowsight.detect.characterize_frame import (
     FrameGeometryParams,
     RayTable,
@@ -86,6 +88,7 @@ from rowsight.detect.characterize_frame import (
     soil_plane_fast,
 )
 from rowsight.detect.characterize_geometry import OutlineGeometry
+from rowsight.detect.radius_model import RADIUS_FEATURES, RadiusModel
 from rowsight.vision.chroma import chroma_vegetation, lab_ab, soil_chroma
 from rowsight.vision.instances import split_touching
 from rowsight.vision.morphology import close_mask, fill_small_holes, open_mask
@@ -162,6 +165,9 @@ class CharacterizerConfig:
             tuning seeds 100–111 (class accuracy, worst seed, 0.967 → 0.982; radius error unchanged, 1.42 →
             1.43 %) and checked on seeds 112–119 (worst 0.960 either way, pooled 0.983 → 0.991): most misses
             left were a whole plant joined to a neighbour cut by the border, and plants 1 px from it.
+        border_trim: With ``border_at_full_resolution``: a plant that reaches the border only through a thin
+            appendage (a cut neighbour's leaf tip too thin to be split off) has the appendage cut and is whole
+            (:mod:`rowsight.detect.characterize_border`); off, the joined instance is dropped as cut.
         occ_reach_px: Occlusion test: how far outside an outline pixel to look for a nearer plant, full pixels.
         occ_depth_m: Occlusion test: how much nearer (z-depth) that vegetation must be, metres.
         occ_gain: Radius scale ``1 + occ_gain · f`` for an occluded share ``f`` (0: off).
@@ -180,6 +186,10 @@ class CharacterizerConfig:
             100–109 so that 95 % of the radius errors (~97 % there) fall within 2 sigma (the propagated terms
             alone covered ~89 % before ``tip_drop``: the errors are heavy-tailed — weeds attached to a leaf,
             merged neighbours).
+        radius_model: The learned radius correction (:mod:`rowsight.detect.radius_model`) of the plants measured
+            with depth: ``"shipped"`` (the model in the package, trained by ``rowsight train radius`` on
+            simulator seeds the benches never use), the path of one you trained, or ``"none"`` (the blend of
+            ``radius_weights`` alone).
     """
 
     work_scale: float = bounded(0.5, gt=0.05, le=1.0)
@@ -214,6 +224,7 @@ class CharacterizerConfig:
     drop_border_plants: bool = True
     border_at_full_resolution: bool = True
     border_margin_px: int = bounded(0, ge=0, le=100, unit="px")
+    border_trim: bool = True
     occ_reach_px: int = bounded(2, ge=1, le=10, unit="px")
     occ_depth_m: float = bounded(0.02, ge=0.0, le=5.0, unit="m")
     occ_gain: float = bounded(0.0, ge=0.0, le=5.0)
@@ -224,6 +235,7 @@ class CharacterizerConfig:
     tip_drop: float = bounded(0.25, ge=-1.0, le=1.0)
     radius_sd_scale: float = bounded(1.15, gt=0.0, le=10.0)
     radius_sd_floor_m: float = bounded(0.001, ge=0.0, le=0.1, unit="m")
+    radius_model: str = "shipped"
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -243,6 +255,8 @@ class CharacterizationResult:
         rejected: ``{label: reason}`` of the instances that are not reported (weeds, border-cut plants).
         source: ``"ndvi"`` or ``"chroma"`` — which mask was used.
         timings_s: Seconds per step.
+        radius_features: ``(N, F)`` float32 features of the learned radius correction of each plant
+            (:data:`~rowsight.detect.radius_model.RADIUS_FEATURES`, before the correction; NaN where unknown).
     """
 
     plants: Plants
@@ -251,6 +265,8 @@ class CharacterizationResult:
     rejected: dict[int, str] = field(default_factory=dict)
     source: str = "chroma"
     timings_s: dict[str, float] = field(default_factory=dict)
+    radius_features: NDArray[np.float32] = field(
+        default_factory=lambda: np.zeros((0, len(RADIUS_FEATURES)), np.float32))
 
 
 def _check_inputs(rgb: object, camera: object, bands: dict[str, object]) -> tuple[int, int]:
@@ -274,6 +290,9 @@ class PlantCharacterizer:
     def __init__(self, config: CharacterizerConfig | None = None) -> None:
         self.config = config if config is not None else CharacterizerConfig()
         self._rays: RayTable | None = None
+        name = self.config.radius_model.strip()
+        self.radius_model = (None if name.lower() in ("", "none") else
+                             RadiusModel(None if name == "shipped" else Path(name)))
 
     def __repr__(self) -> str:
         return f"PlantCharacterizer({self.config!r})"
@@ -318,8 +337,9 @@ class PlantCharacterizer:
         depth = None if depth_m is None else np.asarray(depth_m, dtype=np.float32)
         soil_fit = soil_plane_fast(self._ray_table(camera), depth, mask) if depth is not None else None
         labels, n = self._instances(mask, camera, work_hw, depth, soil_fit)
+        labels, border, trimmed = self._border(labels, n, mask)
         t["instances"] = time.perf_counter()
-        geos, occluded = self._geometry(labels, n, mask, camera, depth, soil_fit)
+        geos, occluded = self._geometry(labels, n, mask, camera, depth, soil_fit, border, trimmed)
         t["geometry"] = time.perf_counter()
         inner = _inner(labels)
         colour_a, colour_b = _label_means(inner, n, a_w, b_w)
@@ -335,7 +355,12 @@ class PlantCharacterizer:
         keys = list(t)
         timings = {k: t[k] - t[p] for p, k in itertools.pairwise(keys)}
         timings["total"] = t[keys[-1]] - t["start"]
-        return CharacterizationResult(plants, labels, mask, rejected, source, timings)
+        feats = np.full((len(plants), len(RADIUS_FEATURES)), np.nan, np.float32)
+        for i, lab in enumerate(np.asarray(plants.data["label"], np.int64).tolist() if len(plants) else []):
+            g = geos[lab - 1]
+            if isinstance(g, OutlineGeometry) and g.radius_features is not None:
+                feats[i] = g.radius_features
+        return CharacterizationResult(plants, labels, mask, rejected, source, timings, feats)
 
     # ------------------------------------------------------------------ steps
     def _ray_table(self, camera: Camera) -> RayTable:
@@ -416,25 +441,41 @@ class PlantCharacterizer:
             labels = np.where((labels == 0) & m, grown, labels)
         return labels, tv.n
 
+    def _border(self, labels: NDArray[np.integer], n: int, mask: NDArray[np.bool_]
+                ) -> tuple[NDArray[np.integer], NDArray[np.bool_], NDArray[np.bool_]]:
+        """The labels, ``(n,)`` whether each instance touches the image border and ``(n,)`` whether it was freed
+        from it by ``border_trim`` (thin appendages joining it to a cut plant cut off;
+        :mod:`rowsight.detect.characterize_border`)."""
+        cfg = self.config
+        hh, ww = labels.shape
+        m = cfg.border_margin_px
+        if cfg.border_at_full_resolution:
+            band = 1 + round(m * mask.shape[1] / ww)
+            border = touches_border_full(labels, mask, n, band)
+            if cfg.border_trim and cfg.drop_border_plants:
+                labels, after = trim_border_appendages(labels, n, border, mask, band,
+                                                       max(getattr(self, "_core_px", 0), 2))
+                return labels, after, border & ~after
+            return labels, border, np.zeros(n, bool)
+        boxes = _label_boxes(labels, n)
+        present = boxes[:, 2] > boxes[:, 0]
+        return labels, present & ((boxes[:, 0] <= m) | (boxes[:, 1] <= m) | (boxes[:, 2] >= ww - m)
+                                  | (boxes[:, 3] >= hh - m)), np.zeros(n, bool)
+
     def _geometry(self, labels: NDArray[np.integer], n: int, mask: NDArray[np.bool_], camera: Camera,
-                  depth: NDArray[np.float32] | None, soil_fit: tuple[float, float, float] | None
+                  depth: NDArray[np.float32] | None, soil_fit: tuple[float, float, float] | None,
+                  border: NDArray[np.bool_], trimmed: NDArray[np.bool_]
                   ) -> tuple[list[OutlineGeometry | object | None], NDArray[np.float64]]:
         """Geometry of every instance in one vectorised pass
         (:func:`~rowsight.detect.characterize_frame.frame_geometry`) and the occluded share of each outline;
-        instances whose working box touches the border are ``_CUT`` (with ``drop_border_plants``)."""
+        instances that touch the border (*border*, ``(n,)``) are ``_CUT`` (with ``drop_border_plants``)."""
         cfg = self.config
         hh, ww = labels.shape
         count = np.bincount(labels.reshape(-1), minlength=n + 1)[1:]  # working pixels per label
-        m = cfg.border_margin_px
         present = count > 0
+        border = border & present
         reach = 2 * (getattr(self, "_core_px", 0) // 2) + 3
         lab_full = full_labels(labels, mask, reach)
-        if cfg.border_at_full_resolution:
-            border = present & _touches_border_full(labels, mask, n, 1 + round(m * mask.shape[1] / ww))
-        else:
-            boxes = _label_boxes(labels, n)
-            border = present & ((boxes[:, 0] <= m) | (boxes[:, 1] <= m) | (boxes[:, 2] >= ww - m)
-                                | (boxes[:, 3] >= hh - m))
         keep = np.r_[False, present & ~(border & cfg.drop_border_plants)]
         params = FrameGeometryParams(
             bins=cfg.angular_bins, edge_offset_px=cfg.edge_offset_px, edge_height_ratio=cfg.edge_height_ratio,
@@ -443,7 +484,8 @@ class PlantCharacterizer:
             min_clear_share=cfg.min_clear_share,
             centre_passes=cfg.centre_passes, radius_weights=tuple(cfg.radius_weights),
             tip_drop=cfg.tip_drop)
-        geos, occ = frame_geometry(lab_full, n, keep, mask, self._ray_table(camera), depth, soil_fit, params)
+        geos, occ = frame_geometry(lab_full, n, keep, mask, self._ray_table(camera), depth, soil_fit, params,
+                                   self.radius_model.ratio if self.radius_model is not None else None)
         area = count * (mask.shape[0] * mask.shape[1] / (hh * ww))
         out: list[OutlineGeometry | object | None] = []
         for i, g in enumerate(geos):
@@ -453,6 +495,8 @@ class PlantCharacterizer:
                 out.append(None)
             else:
                 g = replace(g, area_px=int(area[i]))
+                if trimmed[i]:
+                    g = replace(g, radius_sd_m=math.hypot(g.radius_sd_m, TRIMMED_RADIUS_SD * g.radius_m))
                 out.append(g.cut() if border[i] else g)
         return out, occ
 
@@ -550,22 +594,6 @@ def _inner(labels: NDArray[np.integer]) -> NDArray[np.integer]:
     else:
         lo, hi = ndimage.grey_erosion(labels, size=3), ndimage.grey_dilation(labels, size=3)
     return np.where(lo == hi, labels, 0)
-
-
-def _touches_border_full(labels: NDArray[np.integer], mask: NDArray[np.bool_], n: int, band_px: int
-                         ) -> NDArray[np.bool_]:
-    """``(n,)`` whether each working label, carried up to full resolution (nearest, as ``cv2.resize``) and kept
-    on the full-resolution *mask*, has a pixel in the image's outer *band_px* full pixels."""
-    H, W = mask.shape
-    hh, ww = labels.shape
-    rows = np.r_[np.arange(band_px), np.arange(H - band_px, H)]
-    cols = np.r_[np.arange(band_px), np.arange(W - band_px, W)]
-    r_of, c_of = (np.arange(H) * hh) // H, (np.arange(W) * ww) // W  # the working pixel nearest-upsampling takes
-    lab = np.asarray(labels)
-    edge = np.concatenate([lab[r_of[rows]][:, c_of][mask[rows]], lab[r_of][:, c_of[cols]][mask[:, cols]]])
-    hit = np.zeros(n + 1, bool)
-    hit[edge] = True
-    return hit[1:]
 
 
 def _label_boxes(labels: NDArray[np.integer], n: int) -> NDArray[np.int64]:

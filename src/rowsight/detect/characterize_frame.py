@@ -19,6 +19,7 @@ merge across views trusts the clear views.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -27,8 +28,11 @@ from numpy.typing import NDArray
 
 from rowsight.core.camera import Camera
 from rowsight.detect.characterize_geometry import OutlineGeometry
+from rowsight.detect.radius_model import radius_features
 from rowsight.vision.circles import CircleFits, fit_circles, row_median
 
+#: The learned radius correction's call: ``(P, F)`` features → ``(P,)`` ratio.
+RadiusRatio = Callable[[NDArray[np.float32]], NDArray[np.float64]]
 #: Least fraction of a plant's outline pixels with a valid depth for its depth path.
 MIN_DEPTH_FRACTION = 0.5
 
@@ -151,14 +155,28 @@ def soil_plane_fast(rays: RayTable, depth: NDArray[np.float32], vegetation: NDAr
     if int(ok.sum()) < 50:
         return None
     x, y, z = (p[k][ok].astype(np.float64) for k in range(3))
-    A = np.column_stack([x, y, np.ones(len(x))])
-    coef, *_ = np.linalg.lstsq(A, z, rcond=None)
-    res = z - A @ coef
+    a, b, c = _plane_fit(x, y, z)
+    res = z - (a * x + b * y + c)
     s = 1.4826 * float(np.median(np.abs(res - np.median(res)))) + 1e-6
     good = np.abs(res) < 3 * s
     if int(good.sum()) >= 20:
-        coef, *_ = np.linalg.lstsq(A[good], z[good], rcond=None)
-    return float(coef[0]), float(coef[1]), float(coef[2])
+        a, b, c = _plane_fit(x[good], y[good], z[good])
+    return a, b, c
+
+
+def _plane_fit(x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64]) -> tuple[float, float, float]:
+    """Least-squares ``z = a·x + b·y + c`` by the 3×3 normal equations about the points' mean (well conditioned
+    there; an SVD of the ``(N, 3)`` design costs 10× more for the same plane to ~1e-15)."""
+    mx, my, mz = float(x.mean()), float(y.mean()), float(z.mean())
+    dx, dy, dz = x - mx, y - my, z - mz
+    sxx, sxy, syy = float(dx @ dx), float(dx @ dy), float(dy @ dy)
+    det = sxx * syy - sxy * sxy
+    if not det > 1e-18 * max(sxx * syy, 1e-300):
+        return 0.0, 0.0, mz  # the points lie on a line: a level plane through them
+    sxz, syz = float(dx @ dz), float(dy @ dz)
+    a = (syy * sxz - sxy * syz) / det
+    b = (sxx * syz - sxy * sxz) / det
+    return a, b, mz - a * mx - b * my
 
 
 def full_labels(labels: NDArray[np.integer], mask: NDArray[np.bool_], reach_px: int) -> NDArray[np.uint16]:
@@ -283,12 +301,13 @@ def _disks(xy: NDArray[np.float64], j: NDArray[np.int64], occ: NDArray[np.bool_]
     ng = good.sum(axis=1)
     q90 = srt[np.arange(n), np.clip(len(srt[0]) - ng + np.floor(0.9 * (ng - 1)).astype(np.int64), 0, len(srt[0]) - 1)]
     return {"cx": c[:, 0], "cy": c[:, 1], "r_vis": r_vis, "r_all": r_all, "far": far, "sd_c": sd_c, "f_occ": f_occ,
-            "r_fit": fit2.r, "feret": feret, "q90": q90}
+            "r_fit": fit2.r, "feret": feret, "q90": q90, "sectors": good.sum(axis=1) / max(p.bins, 1)}
 
 
 def frame_geometry(labels_full: NDArray[np.uint16], n: int, keep: NDArray[np.bool_], mask: NDArray[np.bool_],
                    rays: RayTable, depth: NDArray[np.float32] | None, soil: tuple[float, float, float] | None,
-                   params: FrameGeometryParams) -> tuple[list[OutlineGeometry | None], NDArray[np.float64]]:
+                   params: FrameGeometryParams, radius_ratio: RadiusRatio | None = None,
+                   ) -> tuple[list[OutlineGeometry | None], NDArray[np.float64]]:
     """Geometry of the labels ``1..n`` of *labels_full* whose *keep* ``(n + 1,)`` is set (others: ``None``).
 
     Args:
@@ -300,6 +319,9 @@ def frame_geometry(labels_full: NDArray[np.uint16], n: int, keep: NDArray[np.boo
         depth: ``(H, W)`` z-depth, metres (NaN none), or ``None``.
         soil: Soil plane ``z = a·x + b·y + c`` or ``None`` (flat soil at ``z = 0``).
         params: See :class:`FrameGeometryParams`.
+        radius_ratio: The learned radius correction (:meth:`rowsight.detect.radius_model.RadiusModel.ratio`):
+            ``(P, F)`` features → ``(P,)`` ratio, applied to the plants measured with depth; ``None``: none.
+            Each geometry carries its features (before the correction) either way.
 
     Returns:
         The geometries (index ``i`` for label ``i + 1``) and ``(n,)`` the occluded share of each outline (NaN
@@ -356,20 +378,27 @@ def frame_geometry(labels_full: NDArray[np.uint16], n: int, keep: NDArray[np.boo
     r = np.maximum(r, 0.0)
     cx, cy, sd_c = dk["cx"], dk["cy"], np.where(np.isfinite(dk["sd_c"]), dk["sd_c"], r / 2)
     soil_z = soil_at(cx, cy) * np.ones(P)
+    top = _top_z(labels_full[1::2, 1::2], Z, P, dense, present)
+    feats = radius_features(r, {
+        "r_vis": dk["r_vis"] + off, "feret": dk["feret"] + off, "q90": dk["q90"] + off, "r_all": dk["r_all"] + off,
+        "r_fit": dk["r_fit"], "occluded": f, "footprint": foot_med,
+        "cos_view": np.bincount(jj, weights=cos_t, minlength=P) / np.maximum(cnt, 1),
+        "height": np.where(use_depth, top - soil_z, np.nan), "centre_sd": sd_c, "sectors": dk["sectors"]})
+    if radius_ratio is not None and use_depth.any():
+        r = r * np.where(use_depth, radius_ratio(feats), 1.0)
     cx, cy, r, sd_c, extra_r, extra_c, scale = _no_depth_plane(cx, cy, r, sd_c, ~use_depth, o, soil_z0, params)
     soil_z = np.where(use_depth, soil_z, soil_z0)
     xy = o[:2] + scale[jj][:, None] * (xy - o[:2])
     radius_sd = np.sqrt((foot_med / 2) ** 2 + sd_c ** 2 + extra_r ** 2 + (params.occ_sd * f * r) ** 2)
     centre_sd = np.sqrt(sd_c ** 2 + (foot_med / 2) ** 2 + extra_c ** 2)
-    top = _top_z(labels_full[1::2, 1::2], Z, P, dense, present)
     cols = {"cx": cx, "cy": cy, "r": r, "radius_sd": radius_sd, "centre_sd": centre_sd, "soil_z": soil_z,
             "top": np.where(use_depth, top, np.nan), "f": f}
-    return _geometries(cols, xy, jj, flat_ok, w, present, use_depth, n)
+    return _geometries(cols, xy, jj, flat_ok, w, present, use_depth, n, feats)
 
 
 def _geometries(cols: dict[str, NDArray[np.float64]], xy: NDArray[np.float64], jj: NDArray[np.int64],
-                flat: NDArray[np.int64], w: int, present: NDArray[np.int64], use_depth: NDArray[np.bool_], n: int
-                ) -> tuple[list[OutlineGeometry | None], NDArray[np.float64]]:
+                flat: NDArray[np.int64], w: int, present: NDArray[np.int64], use_depth: NDArray[np.bool_], n: int,
+                feats: NDArray[np.float32]) -> tuple[list[OutlineGeometry | None], NDArray[np.float64]]:
     """The per-plant :class:`OutlineGeometry` (ellipse, hull area and image box from each plant's outline points;
     ``None`` for a plant without finite points or radius) and the occluded shares, indexed by label − 1."""
     out: list[OutlineGeometry | None] = [None] * n
@@ -405,7 +434,7 @@ def _geometries(cols: dict[str, NDArray[np.float64]], xy: NDArray[np.float64], j
         out[lab - 1] = OutlineGeometry(c["cx"][q], c["cy"][q], r, c["radius_sd"][q], c["centre_sd"][q], sz, tz,
                                        tz - sz, dmin, dmax, area,
                                        (float(x1[q]), float(y1[q]), float(x2[q] + 1), float(y2[q] + 1)),
-                                       (mc[q], mr[q]), 0, depth_used[q])
+                                       (mc[q], mr[q]), 0, depth_used[q], radius_features=feats[q])
         f_out[lab - 1] = c["f"][q]
     return out, f_out
 

@@ -10,7 +10,7 @@ pixels off the vegetation mask.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -43,6 +43,9 @@ class OutlineGeometry:
     area_px: int
     depth_used: bool
     border_cut: bool = False
+    #: ``(F,)`` float32 features of the learned radius correction (:mod:`rowsight.detect.radius_model`; before
+    #: the correction), or ``None`` where not computed.
+    radius_features: NDArray[np.float32] | None = field(default=None, compare=False, repr=False)
 
     def cut(self) -> OutlineGeometry:
         """The same geometry marked as cut by the image border."""

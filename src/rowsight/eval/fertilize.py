@@ -35,8 +35,9 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from rowsight.core.assignment import assign
+from rowsight.core.assignment import Assignment, assign
 from rowsight.io.fertilize_run import FertilizeRunRecord
 from rowsight.io.strips_scene import CLASS_NAMES, StripsScene
 
@@ -90,12 +91,28 @@ def _meets(value: float, op: str, bound: float) -> bool:
     return bool(math.isfinite(value) and (value >= bound if op == ">=" else value < bound))
 
 
-def _complete_views(scene: StripsScene, index: int) -> set[int]:
+def complete_views(scene: StripsScene, index: int) -> set[int]:
     """Ids of the plants whose pixels are in frame *index* and clear of the image border."""
     instances, _ = scene.gt_labels(index)
     present = set(np.unique(instances).tolist()) - {0}
     border = np.concatenate([instances[0], instances[-1], instances[:, 0], instances[:, -1]])
     return present - set(np.unique(border).tolist())
+
+
+def match_views(true_xy: NDArray[np.float64], true_radius_m: NDArray[np.float64], est_xy: NDArray[np.float64]
+                ) -> Assignment:
+    """One-to-one matches of the true plants of a view to the estimated ones, by centre distance.
+
+    Args:
+        true_xy: ``(N, 2)`` true centres, metres (any frame: the same one as *est_xy*).
+        true_radius_m: ``(N,)`` true radii: a plant matches an estimate within ``max(R / 2, MIN_GATE_M)``.
+        est_xy: ``(M, 2)`` estimated centres, metres.
+    """
+    t = np.asarray(true_xy, dtype=np.float64).reshape(-1, 2)
+    e = np.asarray(est_xy, dtype=np.float64).reshape(-1, 2)
+    gate = np.maximum(0.5 * np.asarray(true_radius_m, dtype=np.float64).reshape(-1), MIN_GATE_M)
+    d = np.linalg.norm(t[:, None] - e[None], axis=2) if len(e) else np.zeros((len(t), 0))
+    return assign(np.where(d <= gate[:, None], d / gate[:, None], np.inf), 1.0)
 
 
 def _pct(num: float, den: float) -> float:
@@ -113,7 +130,7 @@ def _characterisation(scene: StripsScene, run: FertilizeRunRecord) -> dict[str, 
     dR, dX, dY, R1, X1, Y1, rel_R, covered = [], [], [], [], [], [], [], []
     views = matched = fps = 0
     for k, fr in enumerate(scene.frames):
-        ids = sorted(i for i in _complete_views(scene, k) if i in gt and gt[i].plant_class in names)
+        ids = sorted(i for i in complete_views(scene, k) if i in gt and gt[i].plant_class in names)
         T_robot_field = fr.T_field_robot.inverse()
         c_field = np.array([gt[i].centre_xy_field_m for i in ids]).reshape(-1, 2)
         c_robot = np.column_stack([T_robot_field.apply(c_field).reshape(-1, 2), np.zeros(len(ids))])
@@ -124,9 +141,7 @@ def _characterisation(scene: StripsScene, run: FertilizeRunRecord) -> dict[str, 
         if not ids:
             fps += len(obs)
             continue
-        gate = np.maximum(0.5 * np.array([gt[i].radius_m for i in ids]), MIN_GATE_M)
-        d = np.linalg.norm(true_xy[:, None] - est_xy[None], axis=2) if len(obs) else np.zeros((len(ids), 0))
-        res = assign(np.where(d <= gate[:, None], d / gate[:, None], np.inf), 1.0)
+        res = match_views(true_xy, np.array([gt[i].radius_m for i in ids]), est_xy)
         fps += len(res.unmatched_cols)
         for a in res.unmatched_rows:
             confusion[names.index(gt[ids[a]].plant_class), -1] += 1
