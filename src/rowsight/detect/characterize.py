@@ -350,16 +350,11 @@ class PlantCharacterizer:
             ndvi_mean, ndvi_p10 = stats.mean, stats.p10
         else:
             ndvi_mean = ndvi_p10 = np.full(n, np.nan)
-        plants, rejected = self._assemble(geos, occluded, colour_a, colour_b, ndvi_mean, ndvi_p10)
+        plants, rejected, feats = self._assemble(geos, occluded, colour_a, colour_b, ndvi_mean, ndvi_p10)
         t["classes"] = time.perf_counter()
         keys = list(t)
         timings = {k: t[k] - t[p] for p, k in itertools.pairwise(keys)}
         timings["total"] = t[keys[-1]] - t["start"]
-        feats = np.full((len(plants), len(RADIUS_FEATURES)), np.nan, np.float32)
-        for i, lab in enumerate(np.asarray(plants.data["label"], np.int64).tolist() if len(plants) else []):
-            g = geos[lab - 1]
-            if isinstance(g, OutlineGeometry) and g.radius_features is not None:
-                feats[i] = g.radius_features
         return CharacterizationResult(plants, labels, mask, rejected, source, timings, feats)
 
     # ------------------------------------------------------------------ steps
@@ -503,7 +498,8 @@ class PlantCharacterizer:
     def _assemble(self, geos: list[OutlineGeometry | object | None], occluded: NDArray[np.float64],
                   colour_a: NDArray[np.float64],
                   colour_b: NDArray[np.float64], ndvi_mean: NDArray[np.float64], ndvi_p10: NDArray[np.float64],
-                  ) -> tuple[Plants, dict[int, str]]:
+                  ) -> tuple[Plants, dict[int, str], NDArray[np.float32]]:
+        """The reported plants, the rejected instances' reasons and ``(N, F)`` the plants' radius features."""
         cfg = self.config
         rejected: dict[int, str] = {}
         keep: list[int] = []
@@ -519,7 +515,7 @@ class PlantCharacterizer:
             else:
                 keep.append(i)
         if not keep:
-            return Plants.empty("robot", CLASS_NAMES), rejected
+            return Plants.empty("robot", CLASS_NAMES), rejected, np.zeros((0, len(RADIUS_FEATURES)), np.float32)
         sel = [geos[i] for i in keep]
         idx = np.asarray(keep)
         r = np.array([g.radius_m for g in sel])
@@ -550,7 +546,9 @@ class PlantCharacterizer:
                   "depth_used": np.array([g.depth_used for g in sel]),
                   "occluded_fraction": np.asarray(occluded, dtype=np.float64)[idx]},
         )
-        return plants, rejected
+        feats = np.array([np.full(len(RADIUS_FEATURES), np.nan, np.float32) if g.radius_features is None
+                          else g.radius_features for g in sel], np.float32)
+        return plants, rejected, feats
 
 
 def _depth_edges(depth: NDArray[np.float32], jump_m: float) -> NDArray[np.bool_]:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -32,6 +32,7 @@ from rowsight.detect.characterize import CharacterizerConfig, PlantCharacterizer
 from rowsight.detect.radius_model import RADIUS_FEATURES
 from rowsight.eval.fertilize import complete_views, match_views
 from rowsight.io.strips_scene import read_strips_scene
+from rowsight.train.cropweed import format_seeds
 
 #: Seeds the benches report on or the characterizer was tuned on: never training data.
 RESERVED_SEEDS = frozenset(range(0, 30)) | frozenset(range(100, 120))
@@ -155,8 +156,8 @@ def train_radius(job: RadiusTraining, command: str, progress: Callable[[str, int
         "max_change": job.max_change, "target": "R_true / R (R: the characterizer's radius before the correction)",
         "model": f"sklearn GradientBoostingRegressor(loss=absolute_error, n_estimators={job.trees}, "
                  f"max_depth={job.depth}, learning_rate={job.learning_rate}, subsample=0.8)",
-        "data": f"simulated strips scenes, seeds {_seeds_text(job.seeds)}, {job.frames} frames each",
-        "seeds": _seeds_text(job.seeds), "frames": job.frames, "samples": len(X), "command": command,
+        "data": f"simulated strips scenes, seeds {format_seeds(job.seeds)}, {job.frames} frames each",
+        "seeds": format_seeds(job.seeds), "frames": job.frames, "samples": len(X), "command": command,
         "cross_validation": {"folds": max(job.folds, 2), "by": "whole scenes",
                              "before": _errors(r_true, r_est, groups), "after": _errors(r_true, r_cv, groups)},
         "train_seconds": round(time.perf_counter() - t0, 1), "bytes": job.out.stat().st_size,
@@ -164,11 +165,6 @@ def train_radius(job: RadiusTraining, command: str, progress: Callable[[str, int
     }
     job.out.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
     return job.out
-
-
-def _seeds_text(seeds: Sequence[int]) -> str:
-    s = list(seeds)
-    return f"{s[0]}-{s[-1]}" if s == list(range(s[0], s[0] + len(s))) else ",".join(map(str, s))
 
 
 __all__ = ["RESERVED_SEEDS", "RadiusTraining", "scene_samples", "train_radius"]
