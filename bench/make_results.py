@@ -188,15 +188,28 @@ SECTIONS: tuple[Section, ...] = (
         "leaves, look, light and the camera's height and pitch drawn from the seed), in a child process pinned to "
         "one CPU: the simulator renders the front camera at the true pose, the navigator (VO, the `corridor` row "
         "detector, the row filter, the leaf check, the controller) steers, a unicycle with 5 % slip, yaw noise and "
-        "a yaw bias drives. Settings were chosen on seeds 100–109.",
+        "a yaw bias drives. Settings were chosen on seeds 100–109. The leaf check is `segnet`, the default since "
+        "stop 26 (the forest before it drove into 12 of the 20 obstacles below).",
         "sim_nav.md",
+    ),
+    Section(
+        "Stopping for an obstacle closed loop (simulated corridors that each hold one)",
+        "python bench/sim_nav_obstacles.py --seeds 0-19 --detectors forest,segnet --blocked-frames 2 "
+        "--json bench/results/sim_nav_obstacles.json --markdown bench/results/sim_nav_obstacles.md",
+        "`rowsight navigate --sim` through a 20 m row per report seed holding one blocking obstacle (a crate on "
+        "the soil or a stalk lodged across the corridor, 8–35 cm up), once with each leaf check; the robot's "
+        "footprint against the simulator's obstacle says whether it stopped in front of it (the clearance it "
+        "kept) or touched it. The navigator stops after `blocked_frames` (2) consecutive \"blocked\" checks, "
+        "every other frame at 10 Hz. Chosen on tuning seeds 100–103 (segnet stopped for 4 of 4, the forest 2).",
+        "sim_nav_obstacles.md",
     ),
     Section(
         "The closed loop with the MPC controller (the same 1 km)",
         "python bench/sim_nav.py --seeds 0-9 --distance 100 --controllers mpc --json bench/results/sim_nav_mpc.json "
         "--markdown bench/results/sim_nav_mpc.md",
-        "As above with `--controller mpc`. Its stage timings are inflated: the machine was running the test suite "
-        "beside it (compare the 1 km pure-pursuit run for speed).",
+        "As above with `--controller mpc`, measured with the forest leaf check (the default before stop 26). Its "
+        "stage timings are inflated: the machine was running the test suite beside it (compare the 1 km "
+        "pure-pursuit run for speed).",
         "sim_nav_mpc.md",
     ),
     Section(
@@ -204,7 +217,8 @@ SECTIONS: tuple[Section, ...] = (
         "python bench/sim_nav.py --seeds 0-4 --distance 30 --controllers pid,mpc,pure-pursuit --jobs 1 "
         "--json bench/results/sim_nav_controllers.json --markdown bench/results/sim_nav_controllers.md",
         "The same closed loop per controller on five report fields, 30 m each (a comparison, shorter than the "
-        "1 km floor run above: its floors column reads \"no\" for the distance alone).",
+        "1 km floor run above: its floors column reads \"no\" for the distance alone), measured with the forest "
+        "leaf check (the default before stop 26).",
         "sim_nav_controllers.md",
     ),
     Section(

@@ -108,3 +108,21 @@ def test_the_row_lost_alarm_is_recorded_once_per_loss(tmp_path: Path) -> None:
         got = led.events(field="north", kind="alarm")
     assert [e.name for e in got] == ["row_lost", "row_lost"]
     assert "0.10 s" in got[0].detail and "0.50 s" in got[1].detail
+
+
+def test_the_supervisor_lifts_the_robot_past_an_obstacle_it_touched() -> None:
+    """Re-placed on the centre line where an obstacle stands across it, the robot is put down just past it (the
+    closed loop would otherwise re-place it onto the obstacle for ever); where the centre line is clear, it is put
+    down where asked."""
+    from rowsight.apps.navigate import _centre_pose, _replace_on_centre
+    from tests.sim.test_corridor_builders import small_world
+
+    world = small_world(9, obstacle_probability=1.0)
+    s_obs = float(world.obstacle.s_m)
+    assert world.clearance_m(_centre_pose(world, s_obs)) < 0
+    pose = _replace_on_centre(world, s_obs)
+    s_new = float(world.line.locate([[pose.x_m, pose.y_m]])[0][0])
+    assert world.clearance_m(pose) >= 0 and s_obs < s_new < s_obs + 1.0
+    clear_s = float(world.entrance_s_m) + 1.0
+    assert abs(s_obs - clear_s) > 1.5
+    assert _replace_on_centre(world, clear_s) == _centre_pose(world, clear_s)

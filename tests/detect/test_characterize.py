@@ -279,3 +279,21 @@ def test_data_columns(camera: Camera, row_scene: dict, depth: bool) -> None:
                 "occluded_fraction", "label", "depth_used"):
         assert len(plants.data[col]) == len(plants)
     assert np.all((plants.data["occluded_fraction"] >= 0) & (plants.data["occluded_fraction"] <= 1))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_colour_means_of_the_labelled_pixels_equal_those_of_the_whole_lab_planes(seed: int) -> None:
+    """The per-plant a*/b* means converted only at the labelled pixels are those of the full Lab planes."""
+    from rowsight.detect.characterize_labels import lab_means, label_means
+    from rowsight.vision.chroma import lab_ab
+
+    rng = np.random.default_rng(seed)
+    rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    labels = (rng.integers(0, 4, (48, 64)) * (rng.random((48, 64)) < 0.5)).astype(np.uint16)
+    labels[labels == 3] = 0  # label 3 of 3 is absent: NaN
+    a, b = lab_ab(rgb)
+    for got, want in zip(lab_means(labels, 3, rgb), label_means(labels, 3, a, b), strict=True):
+        np.testing.assert_array_equal(got, want)
+        assert math.isnan(got[2])
+    empty = lab_means(np.zeros((48, 64), np.uint16), 2, rgb)
+    assert all(np.isnan(v).all() and v.shape == (2,) for v in empty)

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from rowsight.core.errors import InputError
-from rowsight.vision.topview import canopy_height_model, largest_part_per_label, topview_instances
+from rowsight.vision.topview import (
+    _touches_other_label,
+    canopy_height_model,
+    largest_part_per_label,
+    topview_instances,
+)
 
 
 def disc_points(cx: float, cy: float, r: float, spacing: float = 0.003) -> np.ndarray:
@@ -56,6 +61,24 @@ def test_largest_part_per_label() -> None:
     out = largest_part_per_label(lab, 2)
     assert np.all(out[15:17, 15:17] == 0)
     assert (out == 1).sum() > 30 and (out == 2).sum() > 20
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_touching_other_labels_by_morphology_matches_the_neighbour_comparison(seed: int) -> None:
+    """The grey-morphology test (labels within uint16) marks exactly the labelled pixels with a 4-neighbour of
+    another non-zero label, as the direct neighbour comparison (labels past uint16) does, at the border too."""
+    rng = np.random.default_rng(seed)
+    lab = rng.integers(0, 5, (37, 41)) * (rng.random((37, 41)) < 0.7)
+    lab[0, :] = 65534 if seed == 3 else lab[0, :]  # a label next to the uint16 ceiling
+    fast = _touches_other_label(lab.astype(np.uint16))
+    slow = _touches_other_label(np.where(lab > 0, lab + 70000, 0))  # labels past uint16: the comparison path
+    ref = np.zeros(lab.shape, bool)
+    for dy, dx in ((0, 1), (1, 0), (0, -1), (-1, 0)):
+        for y, x in zip(*np.nonzero(lab), strict=True):
+            q = (y + dy, x + dx)
+            if 0 <= q[0] < lab.shape[0] and 0 <= q[1] < lab.shape[1] and lab[q] and lab[q] != lab[y, x]:
+                ref[y, x] = True
+    assert fast.dtype == bool and np.array_equal(fast, ref) and np.array_equal(slow, ref)
 
 
 def canopy(plants: list[tuple[float, float, float, float]], profile: str = "dome") -> tuple[np.ndarray, np.ndarray]:

@@ -124,7 +124,9 @@ class _Log:
             self.timings.setdefault(k, []).append(v)
 
 
-def _world(seed: int, distance_m: float, overrides: dict[str, Any], width_px: int) -> Any:
+def sim_world(seed: int, distance_m: float, overrides: dict[str, Any], width_px: int) -> Any:
+    """The simulated corridor :func:`run_navigate` drives for *seed* and *distance_m* with the config's
+    ``corridor`` *overrides* and ``run.width_px`` (benches read its truth, e.g. where the obstacle stands)."""
     from rowsight.core.config import from_mapping
     from rowsight.sim.corridor import CorridorConfig, CorridorWorld
 
@@ -144,6 +146,16 @@ def _start_pose(world: Any, in_row: bool) -> Pose2D:
 def _centre_pose(world: Any, s_m: float) -> Pose2D:
     xy, yaw = world.line.at(np.array([s_m]))
     return Pose2D(float(xy[0, 0]), float(xy[0, 1]), float(yaw[0]))
+
+
+def _replace_on_centre(world: Any, s_m: float, step_m: float = 0.1) -> Pose2D:
+    """The supervisor's re-placement: on the centre line at *s_m*, or the first place after it clear of every
+    stalk and the obstacle (an obstacle across the corridor is passed, as a person lifting the robot would)."""
+    pose = _centre_pose(world, s_m)
+    while world.clearance_m(pose) < 0 and s_m < float(world.exit_s_m):
+        s_m += step_m
+        pose = _centre_pose(world, s_m)
+    return pose
 
 
 def run_navigate(out: str | Path, *, seed: int = 0, distance_m: float = 100.0, controller: str | None = None,
@@ -180,7 +192,7 @@ def run_navigate(out: str | Path, *, seed: int = 0, distance_m: float = 100.0, c
     run_cfg = settings.run
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    world = _world(seed, distance_m, settings.corridor, run_cfg.width_px)
+    world = sim_world(seed, distance_m, settings.corridor, run_cfg.width_px)
     navigator = RowNavigator(world.camera, nav_cfg)
     model = UnicycleModel.from_config(replace(settings.unicycle, seed=seed))
     link = _LedgerLink(ledger, field) if ledger is not None else None
@@ -242,7 +254,7 @@ def _drive(world: Any, navigator: RowNavigator, model: UnicycleModel, run_cfg: N
             if step.exited or driven >= distance_m or truth.s_m >= world.exit_s_m:
                 break
             if violating or stuck:  # the supervisor re-places the robot on the centre line and restarts
-                pose = _centre_pose(world, float(truth.s_m) + (0.3 if stuck else 0.0))
+                pose = _replace_on_centre(world, float(truth.s_m) + (0.3 if stuck else 0.0))
                 navigator.reset(placed=True)
                 model.reset()
                 stopped_s = 0.0

@@ -12,7 +12,7 @@ navigator:
   filter: null
   use_vo: true
   vo_config: null
-  obstruction: forest
+  obstruction: segnet
   obstruction_every: 2
   obstruction_config: null
   blocked_frames: 2

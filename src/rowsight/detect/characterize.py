@@ -88,6 +88,7 @@ from rowsight.detect.characterize_frame import (
     soil_plane_fast,
 )
 from rowsight.detect.characterize_geometry import OutlineGeometry
+from rowsight.detect.characterize_labels import inner_labels, lab_means, label_boxes, label_means
 from rowsight.detect.radius_model import RADIUS_FEATURES, RadiusModel
 from rowsight.vision.chroma import chroma_vegetation, lab_ab, soil_chroma
 from rowsight.vision.instances import split_touching
@@ -322,8 +323,9 @@ class PlantCharacterizer:
         t = {"start": time.perf_counter()}
         ndvi = ndvi_image(nir, red) if nir is not None and red is not None else None
         work_hw = (max(round(h * cfg.work_scale), 1), max(round(w * cfg.work_scale), 1))
+        a_w = b_w = None
         if ndvi is not None:
-            a_w, b_w = lab_ab(cv2.resize(rgb, work_hw[::-1], interpolation=cv2.INTER_AREA))
+            rgb_w = cv2.resize(rgb, work_hw[::-1], interpolation=cv2.INTER_AREA)  # its colour only where needed
             mask, _ = ndvi_vegetation(ndvi, cfg.ndvi_level_range, step=4, low_level=cfg.ndvi_low_level)
             source = "ndvi"
         else:
@@ -341,8 +343,11 @@ class PlantCharacterizer:
         t["instances"] = time.perf_counter()
         geos, occluded = self._geometry(labels, n, mask, camera, depth, soil_fit, border, trimmed)
         t["geometry"] = time.perf_counter()
-        inner = _inner(labels)
-        colour_a, colour_b = _label_means(inner, n, a_w, b_w)
+        inner = inner_labels(labels)
+        if a_w is None or b_w is None:
+            colour_a, colour_b = lab_means(inner, n, rgb_w)
+        else:
+            colour_a, colour_b = label_means(inner, n, a_w, b_w)
         if ndvi is not None:
             hh, ww = labels.shape
             nd = cv2.resize(ndvi, (ww, hh), interpolation=cv2.INTER_NEAREST)
@@ -452,7 +457,7 @@ class PlantCharacterizer:
                                                        max(getattr(self, "_core_px", 0), 2))
                 return labels, after, border & ~after
             return labels, border, np.zeros(n, bool)
-        boxes = _label_boxes(labels, n)
+        boxes = label_boxes(labels, n)
         present = boxes[:, 2] > boxes[:, 0]
         return labels, present & ((boxes[:, 0] <= m) | (boxes[:, 1] <= m) | (boxes[:, 2] >= ww - m)
                                   | (boxes[:, 3] >= hh - m)), np.zeros(n, bool)
@@ -567,39 +572,3 @@ def _depth_edges(depth: NDArray[np.float32], jump_m: float) -> NDArray[np.bool_]
             edge[:, :-1] |= far_a
             edge[:, 1:] |= far_b
     return edge
-
-
-def _label_means(labels: NDArray[np.integer], n: int, *values: NDArray[np.floating]) -> list[NDArray[np.float64]]:
-    """Per-label means ``(n,)`` of each value image over labels ``1..n`` (NaN for an empty label)."""
-    lab = labels.reshape(-1)
-    sel = lab > 0
-    idx = lab[sel].astype(np.int64) - 1
-    cnt = np.bincount(idx, minlength=n)[:n].astype(np.float64)
-    out = []
-    for v in values:
-        sums = np.bincount(idx, weights=v.reshape(-1)[sel].astype(np.float64), minlength=n)[:n]
-        out.append(np.divide(sums, cnt, out=np.full(n, np.nan), where=cnt > 0))
-    return out
-
-
-def _inner(labels: NDArray[np.integer]) -> NDArray[np.integer]:
-    """*labels* without the pixels next to another label or the soil (the mixed colours at leaf edges)."""
-    from scipy import ndimage
-
-    if labels.dtype == np.uint16:
-        lo = cv2.erode(labels, np.ones((3, 3), np.uint8))
-        hi = cv2.dilate(labels, np.ones((3, 3), np.uint8))
-    else:
-        lo, hi = ndimage.grey_erosion(labels, size=3), ndimage.grey_dilation(labels, size=3)
-    return np.where(lo == hi, labels, 0)
-
-
-def _label_boxes(labels: NDArray[np.integer], n: int) -> NDArray[np.int64]:
-    """``(n, 4)`` int64 ``[x0, y0, x1, y1)`` of each label 1..n (x1 <= x0 for an absent label)."""
-    from scipy import ndimage
-
-    out = np.zeros((n, 4), dtype=np.int64)
-    for i, sl in enumerate(ndimage.find_objects(labels, max_label=n)):
-        if sl is not None:
-            out[i] = (sl[1].start, sl[0].start, sl[1].stop, sl[0].stop)
-    return out

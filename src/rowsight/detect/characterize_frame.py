@@ -262,8 +262,9 @@ def _disks(xy: NDArray[np.float64], j: NDArray[np.int64], occ: NDArray[np.bool_]
     """Per plant: centre, visible and all-sector radius (farthest extreme), its point, sd, occluded share."""
     lo = np.full((n, 2), np.inf)
     hi = np.full((n, 2), -np.inf)
-    np.minimum.at(lo, j, xy)
-    np.maximum.at(hi, j, xy)
+    for a in (0, 1):  # per coordinate: ufunc.at on 1-D arrays is ~15x faster than on (N, 2) rows
+        np.minimum.at(lo[:, a], j, xy[:, a])
+        np.maximum.at(hi[:, a], j, xy[:, a])
     c = (lo + hi) / 2
     for _ in range(max(p.centre_passes, 1)):  # bin around the box centre, then around the fitted one
         idx, de = _sector_extremes(xy, j, c, n, p.bins)

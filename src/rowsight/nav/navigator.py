@@ -56,16 +56,18 @@ class NavigatorConfig:
         filter: :class:`RowFilterConfig` keys.
         use_vo: Predict with visual odometry (``False``: with the last command only, noisier).
         vo_config: :class:`~rowsight.nav.vo.VOConfig` keys.
-        obstruction: The leaf/obstacle check (:data:`~rowsight.nav.obstruction.OBSTRUCTION_DETECTORS`): ``forest``
-            (paper 003's superpixel random forest, with an obstacle class; the default) or ``segnet`` (a per-pixel
-            segmentation network, :mod:`rowsight.nav.obstruction_seg`: more accurate per pixel and finds more
-            obstacles, but on corridor seeds 100-109 it called leaves hanging across the corridor "blocked" for
-            up to 4 checks in a row; the forest drives the closed-loop bench's 1 km without a false stop).
+        obstruction: The leaf/obstacle check (:data:`~rowsight.nav.obstruction.OBSTRUCTION_DETECTORS`): ``segnet``
+            (the default; a per-pixel segmentation network, :mod:`rowsight.nav.obstruction_seg`) or ``forest``
+            (paper 003's superpixel random forest, with an obstacle class). In closed loop through corridors that
+            each hold an obstacle (``bench/sim_nav_obstacles.py``, report seeds 0-19) segnet stopped in front of
+            17 of 20 and the forest of 8 (it drove into 12). Segnet's known fault: it takes some leaves hanging
+            across the corridor for a lodged stalk and stops the robot for them (a false stop, not a collision).
         obstruction_every: Run the leaf/obstacle check every N frames (0: never). Lower reacts sooner, costs more.
         obstruction_config: The check's config keys (:class:`~rowsight.nav.obstruction_seg.SegObstructionConfig`
             or :class:`~rowsight.nav.obstruction.LeafObstructionConfig`).
         blocked_frames: Consecutive "blocked" checks before stopping. Higher ignores one-off misclassifications
-            and stops later.
+            and stops later: at 5, segnet drove into 3 of the 4 obstacles of tuning seeds 100-103 at 0.8 m/s
+            (it stopped in front of all 4 at 2).
         leaf_hold_s: How long a leaf over the view may keep the robot driving without row measurements (s).
         leaf_speed_mps: Speed while driving on through a leaf, or coasting (m/s).
         coast_m: How far the robot may drive on odometry alone, slowly, after the row-lost alarm (a gap in the
@@ -81,7 +83,7 @@ class NavigatorConfig:
     filter: dict[str, Any] | None = None
     use_vo: bool = True
     vo_config: dict[str, Any] | None = None
-    obstruction: str = "forest"
+    obstruction: str = "segnet"
     obstruction_every: int = bounded(2, ge=0, le=1000, unit="frames")
     obstruction_config: dict[str, Any] | None = None
     blocked_frames: int = bounded(2, ge=1, le=100, unit="checks")

@@ -135,6 +135,7 @@ def _saddles(regions: NDArray[np.uint16], dist: NDArray[np.float32], k: int) -> 
     """``(K, K)`` saddle heights: the highest ``min(dist)`` over 8-adjacent pixel pairs of two regions
     (``-inf`` for regions that do not touch)."""
     sad = np.full((k + 1, k + 1), -np.inf)
+    flat = sad.reshape(-1)  # a view: ufunc.at is much faster with one flat index than with an index tuple
     h, w = regions.shape
     for dy, dx in _PAIRS:
         y0, y1 = 0, h - dy
@@ -144,10 +145,10 @@ def _saddles(regions: NDArray[np.uint16], dist: NDArray[np.float32], k: int) -> 
         edge = (a != b) & (a > 0) & (b > 0)
         if not edge.any():
             continue
-        la, lb = a[edge], b[edge]
+        la, lb = a[edge].astype(np.intp), b[edge].astype(np.intp)
         ht = np.minimum(dist[y0:y1, x0:x1][edge], dist[y0 + dy : y1 + dy, x0 + dx : x1 + dx][edge])
-        np.maximum.at(sad, (la, lb), ht)
-        np.maximum.at(sad, (lb, la), ht)
+        np.maximum.at(flat, la * (k + 1) + lb, ht)
+        np.maximum.at(flat, lb * (k + 1) + la, ht)
     return sad[1:, 1:]
 
 

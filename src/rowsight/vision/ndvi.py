@@ -109,8 +109,9 @@ def ndvi_vegetation(
         n, comp = cv2.connectedComponents(low.view(np.uint8), connectivity=8, ltype=cv2.CV_16U)
     except cv2.error:
         n, comp = cv2.connectedComponents(low.view(np.uint8), connectivity=8)
-    if comp.dtype == np.uint16:  # which components hold a high pixel: a masked histogram of the labels (2x faster)
-        seeded = cv2.calcHist([comp], [0], high.view(np.uint8), [n], [0, n]).reshape(-1) > 0
+    if comp.dtype == np.uint16:  # which components hold a high pixel: a histogram of the labels kept on *high*
+        # (the labels times the mask, then an unmasked histogram: 2x faster than a masked one, 4x than a gather)
+        seeded = cv2.calcHist([comp * high], [0], None, [n], [0, n]).reshape(-1) > 0
     else:
         seeded = np.zeros(n, bool)
         seeded[comp[high]] = True

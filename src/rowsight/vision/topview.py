@@ -199,10 +199,16 @@ def canopy_height_model(flat: NDArray[np.int64], height_m: NDArray[np.float64], 
     return top.astype(np.float64)
 
 
-def largest_part_per_label(labels: NDArray[np.integer], n: int) -> NDArray[np.int32]:
-    """*labels* ``(H, W)`` with each label ``1..n`` kept only in its largest 4-connected part (others set to 0)."""
-    lab = np.asarray(labels).astype(np.int32)
-    # pixels touching another label are cut so that the parts of different labels never join
+def _touches_other_label(labels: NDArray[np.integer]) -> NDArray[np.bool_]:
+    """``(H, W)`` whether a pixel has a 4-neighbour of another non-zero label (a labelled pixel itself or not)."""
+    lab = np.asarray(labels)
+    if lab.dtype == np.uint16 or (lab.size and 0 <= lab.min() and lab.max() < 65535):
+        # grey morphology over the 4-neighbourhood: a larger neighbour shows in the dilation; a smaller non-zero
+        # one in the erosion of labels − 1, where 0 wraps to the largest value and so never wins
+        u = lab.astype(np.uint16, copy=False)
+        cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+        um1 = u - np.uint16(1)
+        return ((cv2.dilate(u, cross) > u) | (cv2.erode(um1, cross) < um1)) & (u > 0)
     diff = np.zeros(lab.shape, bool)
     dv = (lab[1:] != lab[:-1]) & (lab[1:] > 0) & (lab[:-1] > 0)
     dh = (lab[:, 1:] != lab[:, :-1]) & (lab[:, 1:] > 0) & (lab[:, :-1] > 0)
@@ -210,7 +216,13 @@ def largest_part_per_label(labels: NDArray[np.integer], n: int) -> NDArray[np.in
     diff[:-1] |= dv
     diff[:, 1:] |= dh
     diff[:, :-1] |= dh
-    body = (lab > 0) & ~diff
+    return diff
+
+
+def largest_part_per_label(labels: NDArray[np.integer], n: int) -> NDArray[np.int32]:
+    """*labels* ``(H, W)`` with each label ``1..n`` kept only in its largest 4-connected part (others set to 0)."""
+    lab = np.asarray(labels).astype(np.int32)
+    body = (lab > 0) & ~_touches_other_label(labels)  # cut so that the parts of different labels never join
     ncc, cc = cv2.connectedComponents(body.view(np.uint8), connectivity=4)  # (with stats it is 5x slower)
     if ncc <= 1:
         return np.where(body, lab, 0)
