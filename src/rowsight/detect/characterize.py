@@ -323,9 +323,9 @@ class PlantCharacterizer:
         t = {"start": time.perf_counter()}
         ndvi = ndvi_image(nir, red) if nir is not None and red is not None else None
         work_hw = (max(round(h * cfg.work_scale), 1), max(round(w * cfg.work_scale), 1))
-        a_w = b_w = None
+        rgb_w: NDArray[np.uint8] | None = None  # with NDVI: the colour is only needed at the plants' pixels
         if ndvi is not None:
-            rgb_w = cv2.resize(rgb, work_hw[::-1], interpolation=cv2.INTER_AREA)  # its colour only where needed
+            rgb_w = cv2.resize(rgb, work_hw[::-1], interpolation=cv2.INTER_AREA)
             mask, _ = ndvi_vegetation(ndvi, cfg.ndvi_level_range, step=4, low_level=cfg.ndvi_low_level)
             source = "ndvi"
         else:
@@ -344,7 +344,7 @@ class PlantCharacterizer:
         geos, occluded = self._geometry(labels, n, mask, camera, depth, soil_fit, border, trimmed)
         t["geometry"] = time.perf_counter()
         inner = inner_labels(labels)
-        if a_w is None or b_w is None:
+        if rgb_w is not None:
             colour_a, colour_b = lab_means(inner, n, rgb_w)
         else:
             colour_a, colour_b = label_means(inner, n, a_w, b_w)

@@ -200,7 +200,7 @@ def canopy_height_model(flat: NDArray[np.int64], height_m: NDArray[np.float64], 
 
 
 def _touches_other_label(labels: NDArray[np.integer]) -> NDArray[np.bool_]:
-    """``(H, W)`` whether a pixel has a 4-neighbour of another non-zero label (a labelled pixel itself or not)."""
+    """``(H, W)`` whether each labelled pixel has a 4-neighbour of another non-zero label (False off the labels)."""
     lab = np.asarray(labels)
     if lab.dtype == np.uint16 or (lab.size and 0 <= lab.min() and lab.max() < 65535):
         # grey morphology over the 4-neighbourhood: a larger neighbour shows in the dilation; a smaller non-zero
