@@ -207,9 +207,8 @@ SECTIONS: tuple[Section, ...] = (
         "The closed loop with the MPC controller (the same 1 km)",
         "python bench/sim_nav.py --seeds 0-9 --distance 100 --controllers mpc --json bench/results/sim_nav_mpc.json "
         "--markdown bench/results/sim_nav_mpc.md",
-        "As above with `--controller mpc`, measured with the forest leaf check (the default before stop 26). Its "
-        "stage timings are inflated: the machine was running the test suite beside it (compare the 1 km "
-        "pure-pursuit run for speed).",
+        "As above with `--controller mpc` (and the `segnet` leaf check; its interventions are false stops for "
+        "leaves hanging across the corridor, as with pure pursuit).",
         "sim_nav_mpc.md",
     ),
     Section(
