@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rowsight.core.camera import Camera
-from rowsight.detect.characterize_geometry import OutlineGeometry
+from rowsight.detect.characterize_geometry import OutlineGeometry, robust_plane
 from rowsight.detect.radius_model import radius_features
 from rowsight.vision.circles import CircleFits, fit_circles, row_median
 
@@ -155,28 +155,7 @@ def soil_plane_fast(rays: RayTable, depth: NDArray[np.float32], vegetation: NDAr
     if int(ok.sum()) < 50:
         return None
     x, y, z = (p[k][ok].astype(np.float64) for k in range(3))
-    a, b, c = _plane_fit(x, y, z)
-    res = z - (a * x + b * y + c)
-    s = 1.4826 * float(np.median(np.abs(res - np.median(res)))) + 1e-6
-    good = np.abs(res) < 3 * s
-    if int(good.sum()) >= 20:
-        a, b, c = _plane_fit(x[good], y[good], z[good])
-    return a, b, c
-
-
-def _plane_fit(x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64]) -> tuple[float, float, float]:
-    """Least-squares ``z = a·x + b·y + c`` by the 3×3 normal equations about the points' mean (well conditioned
-    there; an SVD of the ``(N, 3)`` design costs 10× more for the same plane to ~1e-15)."""
-    mx, my, mz = float(x.mean()), float(y.mean()), float(z.mean())
-    dx, dy, dz = x - mx, y - my, z - mz
-    sxx, sxy, syy = float(dx @ dx), float(dx @ dy), float(dy @ dy)
-    det = sxx * syy - sxy * sxy
-    if not det > 1e-18 * max(sxx * syy, 1e-300):
-        return 0.0, 0.0, mz  # the points lie on a line: a level plane through them
-    sxz, syz = float(dx @ dz), float(dy @ dz)
-    a = (syy * sxz - sxy * syz) / det
-    b = (sxx * syz - sxy * sxz) / det
-    return a, b, mz - a * mx - b * my
+    return robust_plane(x, y, z)
 
 
 def full_labels(labels: NDArray[np.integer], mask: NDArray[np.bool_], reach_px: int) -> NDArray[np.uint16]:

@@ -83,14 +83,35 @@ def soil_plane(camera: Camera, depth_m: NDArray[np.floating] | None, vegetation:
         return None
     rows, cols = np.nonzero(ok)
     p = backproject_px(camera, cols * step, rows * step, d[ok])
-    A = np.column_stack([p[:, 0], p[:, 1], np.ones(len(p))])
-    coef, *_ = np.linalg.lstsq(A, p[:, 2], rcond=None)
-    res = p[:, 2] - A @ coef
+    return robust_plane(p[:, 0], p[:, 1], p[:, 2])
+
+
+def robust_plane(x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64]
+                 ) -> tuple[float, float, float]:
+    """``(a, b, c)`` of ``z = a·x + b·y + c`` fitted to ``(N,)`` points, then re-fitted once without the
+    residuals above 3 robust sigmas (when at least 20 points remain)."""
+    a, b, c = _plane_fit(x, y, z)
+    res = z - (a * x + b * y + c)
     s = 1.4826 * float(np.median(np.abs(res - np.median(res)))) + 1e-6
     good = np.abs(res) < 3 * s
     if int(good.sum()) >= 20:
-        coef, *_ = np.linalg.lstsq(A[good], p[good, 2], rcond=None)
-    return float(coef[0]), float(coef[1]), float(coef[2])
+        a, b, c = _plane_fit(x[good], y[good], z[good])
+    return a, b, c
+
+
+def _plane_fit(x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64]) -> tuple[float, float, float]:
+    """Least-squares ``z = a·x + b·y + c`` by the 3×3 normal equations about the points' mean (well conditioned
+    there; an SVD of the ``(N, 3)`` design costs 10× more for the same plane to ~1e-15)."""
+    mx, my, mz = float(x.mean()), float(y.mean()), float(z.mean())
+    dx, dy, dz = x - mx, y - my, z - mz
+    sxx, sxy, syy = float(dx @ dx), float(dx @ dy), float(dy @ dy)
+    det = sxx * syy - sxy * sxy
+    if not det > 1e-18 * max(sxx * syy, 1e-300):
+        return 0.0, 0.0, mz  # the points lie on a line: a level plane through them
+    sxz, syz = float(dx @ dz), float(dy @ dz)
+    a = (syy * sxz - sxy * syz) / det
+    b = (sxx * syz - sxy * sxz) / det
+    return a, b, mz - a * mx - b * my
 
 
 def _rays(camera: Camera, uv: NDArray[np.float64]) -> NDArray[np.float64]:
