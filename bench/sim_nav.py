@@ -30,18 +30,20 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import pin_to_cpu, seeds_arg
+from _common import parse_sets, pin_to_cpu, seeds_arg
 
 CONTROLLERS = ("pure-pursuit", "mpc", "pid")
 KEYS = ("distance_m", "lateral_rmse_m", "heading_rmse_deg", "interventions", "est_lateral_rmse_m",
         "est_heading_rmse_deg", "est_coverage", "max_abs_lateral_m", "lateral_p95_m", "min_clearance_m")
 
 
-def one_run(seed: int, controller: str, distance: float, work: Path, cpu: int, video: bool) -> dict[str, Any]:
+def one_run(seed: int, controller: str, distance: float, work: Path, cpu: int, video: bool,
+            config: Path | None = None) -> dict[str, Any]:
     run = work / f"nav{seed}_{controller}"
     metrics = run / "metrics.json"
     cmd = [sys.executable, "-m", "rowsight", "navigate", "--sim", "--seed", str(seed), "--distance", str(distance),
-           "--controller", controller, "--out", str(run), "--video" if video else "--no-video"]
+           "--controller", controller, "--out", str(run), "--video" if video else "--no-video",
+           *(["--config", str(config)] if config is not None else [])]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENCV_FOR_THREADS_NUM": "1"}
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=pin_to_cpu(cpu), env=env, check=False)
@@ -138,14 +140,20 @@ def main() -> None:
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--jobs", type=int, default=2, help="Runs in parallel, each pinned to its own CPU.")
     ap.add_argument("--video", action="store_true")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="Navigator settings to override (YAML values), e.g. caution_speed_mps=0.3.")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
     args = ap.parse_args()
     work = Path(os.environ.get("TMPDIR", "/tmp")) / "sim_nav_runs"
     work.mkdir(parents=True, exist_ok=True)
     jobs = [(s, c) for c in args.controllers.split(",") for s in args.seeds]
+    config = None
+    if args.set:
+        config = work / "navigator_settings.yaml"
+        config.write_text(json.dumps({"navigator": parse_sets(args.set)}))  # JSON is YAML
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futures = [pool.submit(one_run, s, c, args.distance, work, i % args.jobs, args.video)
+        futures = [pool.submit(one_run, s, c, args.distance, work, i % args.jobs, args.video, config)
                    for i, (s, c) in enumerate(jobs)]
         rows = []
         for f in futures:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 import os
 import subprocess
@@ -32,15 +33,17 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import emit, pin_to_cpu, seeds_arg
+from _common import emit, parse_sets, pin_to_cpu, seeds_arg
 
 ROW_M = 20.0  # a short row: the obstacle stands 3-17 m in
 
 
-def _config(work: Path, detector: str, blocked_frames: int | None) -> Path:
-    nav = {"obstruction": detector, **({"blocked_frames": blocked_frames} if blocked_frames else {})}
+def _config(work: Path, detector: str, blocked_frames: int | None, settings: dict[str, Any] | None = None) -> Path:
+    nav = {"obstruction": detector, **({"blocked_frames": blocked_frames} if blocked_frames else {}),
+           **(settings or {})}
     doc = {"navigator": nav, "corridor": {"obstacle_probability": 1.0, "row_length_m": [ROW_M, ROW_M]}}
-    path = work / f"{detector}_{blocked_frames or 'shipped'}.yaml"
+    tag = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8] if settings else ""
+    path = work / f"{detector}_{blocked_frames or 'shipped'}{'_' + tag if tag else ''}.yaml"
     path.write_text(json.dumps(doc))  # JSON is YAML
     return path
 
@@ -113,6 +116,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=seeds_arg, default=seeds_arg("0-19"))
     ap.add_argument("--detectors", default="forest,segnet", help="Obstruction checks to compare (comma-separated).")
     ap.add_argument("--blocked-frames", type=int, default=None, help="Override the navigator's blocked_frames.")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="Navigator settings to override (YAML values), e.g. caution_speed_mps=0.3.")
     ap.add_argument("--false-gap", type=float, default=3.0, help="A stop further than this before it is false (m).")
     ap.add_argument("--jobs", type=int, default=2, help="Runs in parallel, each pinned to its own CPU.")
     ap.add_argument("--json", type=Path)
@@ -121,7 +126,7 @@ def main() -> None:
     work = Path(os.environ.get("TMPDIR", "/tmp")) / "sim_nav_obstacles"
     work.mkdir(parents=True, exist_ok=True)
     detectors = [d.strip() for d in args.detectors.split(",") if d.strip()]
-    cfgs = {d: _config(work, d, args.blocked_frames) for d in detectors}
+    cfgs = {d: _config(work, d, args.blocked_frames, parse_sets(args.set)) for d in detectors}
     jobs = [(s, d) for s in args.seeds for d in detectors]
     with ThreadPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
         rows = list(pool.map(lambda ij: one_run(ij[1][0], ij[1][1], cfgs[ij[1][1]], work, ij[0] % max(args.jobs, 1),

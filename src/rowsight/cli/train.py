@@ -178,6 +178,12 @@ def corridor_seg(
     input_widths: Annotated[str | None, typer.Option(help="Train at several scales: input widths MIN-MAX px "
                                                           "(e.g. 320-480); the model then runs at the middle "
                                                           "width.")] = None,
+    hard_negatives: Annotated[Path | None, typer.Option(help="An obstruction network (.onnx) whose false "
+                                                             "'blocked' calls on the training seeds' driven "
+                                                             "paths are added as frames (hard negatives).")] = None,
+    hard_negative_keep: Annotated[int, typer.Option(help="At most this many hard-negative frames per seed.")] = 8,
+    hard_negative_seeds: Annotated[str | None, typer.Option(help="Corridor seeds to mine the hard negatives in "
+                                                                 "(default: --seeds).")] = None,
 ) -> None:
     """Train the under-canopy segmenter (sky, soil, stalk, leaf, weed, obstacle) on simulated corridors; write ONNX.
 
@@ -198,5 +204,8 @@ def corridor_seg(
                                 obstacle_weight=obstacle_weight, leaf_cache=leaf_cache,
                                 obstacle_seeds=parse_seeds(obstacle_seeds, "--obstacle-seeds") if obstacle_seeds
                                 else (), input_widths=_width_range(input_widths),
+                                hard_negatives=hard_negatives, hard_negative_keep=hard_negative_keep,
+                                hard_negative_seeds=parse_seeds(hard_negative_seeds, "--hard-negative-seeds")
+                                if hard_negative_seeds else None,
                                 command="rowsight " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
     typer.echo(f"wrote {out} ({result.get('parameters', 0)} parameters, {result.get('seconds', 0):.0f} s)")

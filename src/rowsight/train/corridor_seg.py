@@ -12,6 +12,13 @@ Targets: per output pixel (:data:`OUTPUT_SIZE`, a quarter of the render each way
 (:data:`~rowsight.nav.corridor_seg.CLASSES`) among the 4×4 render pixels it covers, so thin stalks keep their
 weight; the loss is the cross-entropy against those shares, the stalk class weighted up (``stalk_weight``).
 
+Hard negatives (``hard_negatives``, optional): the frames of obstacle-free corridors that a given obstruction network
+wrongly calls "blocked" on the driven path (:func:`hard_negative_frames`), added to the training set so that the
+next network learns its predecessor's false stops. One round, mined with the shipped network in seeds 500-699,
+halved the closed loop's false "blocked" calls on tuning seeds 100-104 (198 → 98 over 500 m; interventions
+3 → 0) but the network then saw a lodged stalk later and drove into it on tuning seed 102 (9 of 10 obstacles
+stopped for, against 10 of 10): it was not shipped.
+
 Augmentation (every sample, every epoch), so the network does not learn one look: per-channel gains, brightness,
 contrast and gamma, a random colour mix, Gaussian noise, an occasional blur and a horizontal mirror.
 
@@ -119,6 +126,75 @@ def obstruction_frames(seeds: Sequence[int], cache: Path = CACHE, recipe: FrameR
         frames = list(corridor_frames([int(sd)], recipe, leaf_cache))
         out += [_save_pair(folder, f"{i:03d}", f.image_bgr, f.labels, full) for i, f in enumerate(frames)]
         done.write_text(json.dumps({"frames": len(frames), "kinds": [f.kind for f in frames]}))
+    return out
+
+
+def _file_sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def hard_negative_frames(seeds: Sequence[int], model: Path, cache: Path = CACHE, scan: int = 48, keep: int = 8,
+                         distance_m: float = 60.0, full: bool = False) -> list[tuple[Path, Path]]:
+    """Frames of the driven path through obstacle-free corridors that *model* wrongly calls "blocked".
+
+    Each seed's corridor (the simulator's defaults, as the closed loop drives it: no obstacle) is driven as in
+    :func:`render_frames`; *scan* poses inside the rows, evenly spaced, are rendered and run through the
+    ``segnet`` obstruction detector with *model* and the world's camera. A frame is kept when the detector says
+    "blocked" while the same rule applied to the rendered labels does not (leaves hanging across the corridor,
+    the far band where the rows' leaves meet): at most *keep* per seed, evenly spread over the hits. Training
+    on them teaches the next network the false stops of this one (hard-negative mining); the mining model's
+    SHA-256 is part of the cache key and of the trained model's provenance.
+
+    Args:
+        seeds: Corridor seeds (training seeds: keep them off the bench's).
+        model: The obstruction network to mine with (e.g. the shipped ``obstruction_seg.onnx``).
+        cache: Folder of the network's inputs and full labels.
+        scan: Poses examined per seed; more finds more hits (the render costs about 30 ms each).
+        keep: Frames kept per seed at most; more weights the hard negatives more.
+        distance_m: Length of the driven path.
+        full: Keep the inputs at full resolution (multi-scale training).
+
+    Returns:
+        ``(input png, labels png)`` pairs.
+    """
+    from rowsight.nav.obstruction import corridor_roi, decide
+    from rowsight.nav.obstruction_seg import SegObstructionDetector
+    from rowsight.sim.corridor import CorridorWorld, drive
+    from rowsight.train.leaf import label_classes
+
+    sha = _file_sha256(Path(model))
+    det = SegObstructionDetector(model)
+    out: list[tuple[Path, Path]] = []
+    for seed in seeds:
+        folder = Path(cache) / f"hardneg_seed{int(seed)}_{sha[:12]}_n{scan}k{keep}{'_full' if full else ''}"
+        done = folder / "done.json"
+        if done.is_file():
+            names = json.loads(done.read_text())["kept"]
+            out += [(folder / f"{i:05d}.png", folder / f"{i:05d}_labels.png") for i in names]
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        world = CorridorWorld.generate(int(seed))
+        path = drive(world, distance_m=distance_m)
+        inside = np.flatnonzero([world.truth(p).in_row for p in path.poses])
+        hits = []
+        for i in inside[np.linspace(0, len(inside) - 1, min(scan, len(inside))).astype(int)] if len(inside) else []:
+            f = world.render(path.poses[i], float(path.pitch_rad[i]), float(path.roll_rad[i]), noise_index=int(i))
+            said = det.detect(f.image_bgr, world.camera)
+            if said.decision != "blocked":
+                continue
+            truth = label_classes(f.labels)
+            roi = corridor_roi(truth.shape, det.config, world.camera)
+            if decide(truth, np.ones(truth.shape, np.float32), roi, said.image_size, det.config).decision == "blocked":
+                continue
+            hits.append((int(i), f))
+        picks = np.unique(np.round(np.linspace(0, len(hits) - 1, keep)).astype(int)) if len(hits) > keep else []
+        chosen = [hits[j] for j in picks] if len(hits) > keep else hits
+        for i, f in chosen:
+            out.append(_save_pair(folder, f"{i:05d}", f.image_bgr, f.labels, full))
+        done.write_text(json.dumps({"kept": [i for i, _ in chosen], "hits": [i for i, _ in hits],
+                                    "scanned": int(min(scan, len(inside))), "model_sha256": sha}))
     return out
 
 
@@ -323,7 +399,9 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
                        stalk_weight: float = 2.0, cache: Path = CACHE, threads: int = 1, seed: int = 0,
                        with_obstruction_frames: bool = False, obstacle_weight: float = 1.0,
                        obstacle_seeds: Sequence[int] = (), leaf_cache: Path | None = None,
-                       input_widths: tuple[int, int] | None = None, command: str | None = None) -> dict:
+                       input_widths: tuple[int, int] | None = None, hard_negatives: Path | None = None,
+                       hard_negative_keep: int = 8, hard_negative_seeds: Sequence[int] | None = None,
+                       command: str | None = None) -> dict:
     """Render (cached), train and export the corridor segmenter; returns what was done and measured.
 
     Args:
@@ -353,6 +431,11 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
             at any width between (and wider resolves the thin far soil between stalks). The model then runs at
             the middle width (rounded to 16 px) by default (its metadata's ``input_size``). ``None``: every
             frame at :data:`INPUT_SIZE`.
+        hard_negatives: An obstruction network whose false "blocked" calls on the driven paths of
+            *hard_negative_seeds* are added as frames (:func:`hard_negative_frames`); ``None``: none.
+        hard_negative_keep: At most this many such frames per seed.
+        hard_negative_seeds: The corridors to mine them in (``None``: *seeds*). Fresh seeds find more: the
+            network has not seen those corridors.
         command: The command line that trained it (recorded in the model's metadata).
 
     Returns:
@@ -376,6 +459,12 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
         pairs += obstruction_frames(list(seeds), cache, leaf_cache=leaf_cache, full=full)
     if len(obstacle_seeds):
         pairs += obstruction_frames(list(obstacle_seeds), cache, OBSTACLE_RECIPE, full=full)
+    n_hard = 0
+    if hard_negatives is not None:
+        mine = list(seeds if hard_negative_seeds is None else hard_negative_seeds)
+        hard = hard_negative_frames(mine, Path(hard_negatives), cache, keep=hard_negative_keep, full=full)
+        n_hard = len(hard)
+        pairs += hard
     imgs, tgts = load_frames(pairs)
     t_data = time.perf_counter() - t0
     net = build_segmenter(width)
@@ -395,6 +484,11 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
                 "obstruction_frames": bool(with_obstruction_frames), "obstacle_weight": obstacle_weight,
                 "obstacle_seeds": format_seeds(obstacle_seeds, one_as_range=True),
                 **({"input_widths": list(input_widths)} if full else {}),
+                **({"hard_negatives": {
+                    "model_sha256": _file_sha256(Path(hard_negatives)), "frames": n_hard,
+                    "keep_per_seed": hard_negative_keep,
+                    "seeds": format_seeds(seeds if hard_negative_seeds is None else hard_negative_seeds,
+                                          one_as_range=True)}} if hard_negatives is not None else {}),
                 **({"command": command} if command else {}),
                 "batch": batch, "parameters": n_par, "final_loss": round(losses[-1], 4),
                 "validation": {k: round(v, 4) for k, v in val.items()}, "train_seconds": round(seconds, 1),
@@ -415,5 +509,6 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
             "ok": math.isfinite(losses[-1])}
 
 
-__all__ = ["CACHE", "OBSTACLE_RECIPE", "TRAIN_SEEDS", "augment", "build_segmenter", "export_segmenter", "label_shares",
+__all__ = ["CACHE", "OBSTACLE_RECIPE", "TRAIN_SEEDS", "augment", "build_segmenter", "export_segmenter",
+           "hard_negative_frames", "label_shares",
            "load_frames", "obstruction_frames", "pixel_accuracy", "render_frames", "train_corridor_seg"]
