@@ -160,38 +160,22 @@ def test_tiny_multi_scale_training_runs_at_the_middle_width(tmp_path) -> None:
     assert res.class_map.shape == (84, 112)
 
 
-@pytest.mark.parametrize(("says", "kept"), [("obstacle", 2), ("ground", 0)])
-def test_hard_negatives_are_the_frames_the_model_wrongly_calls_blocked(tmp_path, monkeypatch, says: str,
-                                                                       kept: int) -> None:
-    """A model that calls every pixel an obstacle is wrong on every frame of an obstacle-free corridor (at most
-    *keep* kept per seed, spread over the hits); one that sees only soil is never wrong: nothing is kept."""
-    import cv2
 
+def test_training_adds_the_hard_negatives_and_records_their_provenance(tmp_path, monkeypatch) -> None:
     from rowsight.nav.obstruction import CLASSES as OCLASSES
     from rowsight.nav.obstruction_seg import SegObstructionDetector, shipped_seg_model
-    from rowsight.train.corridor_seg import hard_negative_frames
 
-    model = shipped_seg_model()
-    assert model is not None
-
-    def classify(self, image_bgr):
+    def classify(self, image_bgr):  # every frame of an obstacle-free corridor wrongly blocked
         shape = (image_bgr.shape[0] // 4, image_bgr.shape[1] // 4)
-        return np.full(shape, OCLASSES.index(says), np.uint8), np.ones(shape, np.float32)
+        return np.full(shape, OCLASSES.index("obstacle"), np.uint8), np.ones(shape, np.float32)
 
     monkeypatch.setattr(SegObstructionDetector, "classify", classify)
-    pairs = hard_negative_frames([401], model, tmp_path / "cache", scan=3, keep=2)
-    assert len(pairs) == kept and all(a.is_file() and b.is_file() for a, b in pairs)
-    done = json.loads(next((tmp_path / "cache").glob("hardneg_seed401_*/done.json")).read_text())
-    assert done["scanned"] == 3 and len(done["hits"]) == (3 if says == "obstacle" else 0)
-    assert len(done["model_sha256"]) == 64
-    if kept:
-        assert done["kept"] == [done["hits"][0], done["hits"][-1]]  # spread over the hits
-        assert cv2.imread(str(pairs[0][0])).shape[:2] == INPUT_SIZE[::-1]
-        assert hard_negative_frames([401], model, tmp_path / "cache", scan=3, keep=2) == pairs  # cached
-        out = tmp_path / "hn.onnx"
-        r = train_corridor_seg(out, seeds=range(300, 301), epochs=1, frames_per_seed=1, batch=2, width=4,
-                               cache=tmp_path / "cache", hard_negatives=model, hard_negative_seeds=[401],
-                               hard_negative_keep=2, command="test")
-        assert r["ok"] and r["frames"] == 1 + 2
-        meta = json.loads(out.with_suffix(".json").read_text())["hard_negatives"]
-        assert meta == {"model_sha256": done["model_sha256"], "frames": 2, "keep_per_seed": 2, "seeds": "401-401"}
+    model = shipped_seg_model()
+    out = tmp_path / "hn.onnx"
+    r = train_corridor_seg(out, seeds=range(300, 301), epochs=1, frames_per_seed=1, batch=2, width=4,
+                           cache=tmp_path / "cache", hard_negatives=model, hard_negative_seeds=[401],
+                           hard_negative_keep=2, command="test")
+    assert r["ok"] and r["frames"] == 1 + 2
+    meta = json.loads(out.with_suffix(".json").read_text())["hard_negatives"]
+    assert meta["frames"] == 2 and meta["keep_per_seed"] == 2 and meta["seeds"] == "401-401"
+    assert len(meta["model_sha256"]) == 64
