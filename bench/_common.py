@@ -43,3 +43,15 @@ def pin_to_cpu(cpu: int):
             cpus = sorted(os.sched_getaffinity(0))
             os.sched_setaffinity(0, {cpus[cpu % len(cpus)]})
     return pin
+
+
+def run_pinned(cmd: list[str], cpu: int, what: str = "") -> None:
+    """Run the command *cmd* pinned to the *cpu*-th CPU (:func:`pin_to_cpu`) with single-threaded OpenMP and
+    OpenCV; exit with its command line and the end of its stderr if it fails (*what*: a prefix for the message)."""
+    import os
+    import subprocess
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENCV_FOR_THREADS_NUM": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=pin_to_cpu(cpu), env=env, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f"{what + ': ' if what else ''}{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")

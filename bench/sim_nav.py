@@ -21,7 +21,6 @@ import json
 import math
 import os
 import statistics
-import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -30,7 +29,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import parse_sets, pin_to_cpu, seeds_arg
+from _common import parse_sets, run_pinned, seeds_arg
 
 CONTROLLERS = ("pure-pursuit", "mpc", "pid")
 KEYS = ("distance_m", "lateral_rmse_m", "heading_rmse_deg", "interventions", "est_lateral_rmse_m",
@@ -44,11 +43,8 @@ def one_run(seed: int, controller: str, distance: float, work: Path, cpu: int, v
     cmd = [sys.executable, "-m", "rowsight", "navigate", "--sim", "--seed", str(seed), "--distance", str(distance),
            "--controller", controller, "--out", str(run), "--video" if video else "--no-video",
            *(["--config", str(config)] if config is not None else [])]
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENCV_FOR_THREADS_NUM": "1"}
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=pin_to_cpu(cpu), env=env, check=False)
-    if proc.returncode != 0:
-        raise SystemExit(f"seed {seed} {controller}: {' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+    run_pinned(cmd, cpu, f"seed {seed} {controller}")
     d = json.loads(metrics.read_text())
     row = {"seed": seed, "controller": controller, **{k: d.get(k) for k in KEYS},
            "ms": d.get("ms_per_frame_mean", {}), "frames": d.get("frames"), "wall_s": time.perf_counter() - t0}
@@ -141,7 +137,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2, help="Runs in parallel, each pinned to its own CPU.")
     ap.add_argument("--video", action="store_true")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="Navigator settings to override (YAML values), e.g. caution_speed_mps=0.3.")
+                    help="Navigator settings to override (YAML values), e.g. blocked_frames=3.")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--markdown", type=Path)
     args = ap.parse_args()

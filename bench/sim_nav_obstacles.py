@@ -25,7 +25,6 @@ import csv
 import hashlib
 import json
 import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -33,7 +32,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import emit, parse_sets, pin_to_cpu, seeds_arg
+from _common import emit, parse_sets, run_pinned, seeds_arg
 
 ROW_M = 20.0  # a short row: the obstacle stands 3-17 m in
 
@@ -74,10 +73,7 @@ def one_run(seed: int, detector: str, cfg: Path, work: Path, cpu: int, false_gap
     run = work / f"obs{seed}_{detector}"
     cmd = [sys.executable, "-m", "rowsight", "navigate", "--sim", "--seed", str(seed), "--distance", str(2 * ROW_M),
            "--config", str(cfg), "--out", str(run), "--no-video"]
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENCV_FOR_THREADS_NUM": "1"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=pin_to_cpu(cpu), env=env, check=False)
-    if proc.returncode != 0:
-        raise SystemExit(f"seed {seed} {detector}: {' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+    run_pinned(cmd, cpu, f"seed {seed} {detector}")
     settings = load_navigate_settings(cfg)
     world = sim_world(seed, 2 * ROW_M, settings.corridor, settings.run.width_px)
     with open(run / "nav.csv", newline="") as f:
@@ -117,7 +113,7 @@ def main() -> None:
     ap.add_argument("--detectors", default="forest,segnet", help="Obstruction checks to compare (comma-separated).")
     ap.add_argument("--blocked-frames", type=int, default=None, help="Override the navigator's blocked_frames.")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="Navigator settings to override (YAML values), e.g. caution_speed_mps=0.3.")
+                    help="Navigator settings to override (YAML values), e.g. blocked_frames=3.")
     ap.add_argument("--false-gap", type=float, default=3.0, help="A stop further than this before it is false (m).")
     ap.add_argument("--jobs", type=int, default=2, help="Runs in parallel, each pinned to its own CPU.")
     ap.add_argument("--json", type=Path)

@@ -20,7 +20,6 @@ import json
 import math
 import os
 import statistics
-import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -29,16 +28,9 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import pin_to_cpu, seeds_arg
+from _common import run_pinned, seeds_arg
 
 MODES = {"tracked": [], "per-frame": ["--per-frame"]}
-
-
-def _run(cmd: list[str], cpu: int) -> None:
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=pin_to_cpu(cpu), env=env, check=False)
-    if proc.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
 
 
 def one_seed(seed: int, frames: int, work: Path, cpu: int, detector: str) -> dict[str, Any]:
@@ -47,8 +39,8 @@ def one_seed(seed: int, frames: int, work: Path, cpu: int, detector: str) -> dic
 
     seq = work / f"seq{seed}"
     if not (seq / "truth.csv").is_file():
-        _run([sys.executable, "-m", "rowsight", "simulate", "corridor", "--seed", str(seed), "--frames", str(frames),
-              "--out", str(seq)], cpu)
+        run_pinned([sys.executable, "-m", "rowsight", "simulate", "corridor", "--seed", str(seed),
+                    "--frames", str(frames), "--out", str(seq)], cpu)
     meta = json.loads((seq / "scene.json").read_text())
     fps = meta["fps"]
     row: dict[str, Any] = {"seed": seed, "frames": frames, "camera_height_m": meta.get("camera_height_m"),
@@ -56,8 +48,8 @@ def one_seed(seed: int, frames: int, work: Path, cpu: int, detector: str) -> dic
     for mode, flags in MODES.items():
         out = work / f"rows{seed}_{mode}.csv"
         t0 = time.perf_counter()
-        _run([sys.executable, "-m", "rowsight", "rows", str(seq / "rgb"), "--camera", str(seq / "calib.yaml"),
-              "--fps", str(fps), "--detector", detector, *flags, "--out", str(out)], cpu)
+        run_pinned([sys.executable, "-m", "rowsight", "rows", str(seq / "rgb"), "--camera", str(seq / "calib.yaml"),
+                    "--fps", str(fps), "--detector", detector, *flags, "--out", str(out)], cpu)
         wall = time.perf_counter() - t0
         m = evaluate_row_estimates(read_row_table(out), read_row_table(seq / "truth.csv"))
         row[mode] = {**m.as_dict(), "wall_s": wall}

@@ -160,16 +160,12 @@ def test_tiny_multi_scale_training_runs_at_the_middle_width(tmp_path) -> None:
     assert res.class_map.shape == (84, 112)
 
 
-
 def test_training_adds_the_hard_negatives_and_records_their_provenance(tmp_path, monkeypatch) -> None:
-    from rowsight.nav.obstruction import CLASSES as OCLASSES
     from rowsight.nav.obstruction_seg import SegObstructionDetector, shipped_seg_model
+    from tests.train.test_hard_negatives import classifier_saying
 
-    def classify(self, image_bgr):  # every frame of an obstacle-free corridor wrongly blocked
-        shape = (image_bgr.shape[0] // 4, image_bgr.shape[1] // 4)
-        return np.full(shape, OCLASSES.index("obstacle"), np.uint8), np.ones(shape, np.float32)
-
-    monkeypatch.setattr(SegObstructionDetector, "classify", classify)
+    # every frame of an obstacle-free corridor wrongly blocked
+    monkeypatch.setattr(SegObstructionDetector, "classify", classifier_saying("obstacle"))
     model = shipped_seg_model()
     out = tmp_path / "hn.onnx"
     r = train_corridor_seg(out, seeds=range(300, 301), epochs=1, frames_per_seed=1, batch=2, width=4,

@@ -10,6 +10,17 @@ import pytest
 from rowsight.nav.corridor_seg import INPUT_SIZE
 
 
+def classifier_saying(name: str):
+    """A stand-in for ``SegObstructionDetector.classify`` that calls every pixel the class *name*."""
+    from rowsight.nav.obstruction import CLASSES
+
+    def classify(self, image_bgr):
+        shape = (image_bgr.shape[0] // 4, image_bgr.shape[1] // 4)
+        return np.full(shape, CLASSES.index(name), np.uint8), np.ones(shape, np.float32)
+
+    return classify
+
+
 @pytest.mark.parametrize(("says", "kept"), [("obstacle", 2), ("ground", 0)])
 def test_hard_negatives_are_the_frames_the_model_wrongly_calls_blocked(tmp_path, monkeypatch, says: str,
                                                                        kept: int) -> None:
@@ -17,18 +28,13 @@ def test_hard_negatives_are_the_frames_the_model_wrongly_calls_blocked(tmp_path,
     *keep* kept per seed, spread over the hits); one that sees only soil is never wrong: nothing is kept."""
     import cv2
 
-    from rowsight.nav.obstruction import CLASSES as OCLASSES
     from rowsight.nav.obstruction_seg import SegObstructionDetector, shipped_seg_model
     from rowsight.train.corridor_seg import hard_negative_frames
 
     model = shipped_seg_model()
     assert model is not None
 
-    def classify(self, image_bgr):
-        shape = (image_bgr.shape[0] // 4, image_bgr.shape[1] // 4)
-        return np.full(shape, OCLASSES.index(says), np.uint8), np.ones(shape, np.float32)
-
-    monkeypatch.setattr(SegObstructionDetector, "classify", classify)
+    monkeypatch.setattr(SegObstructionDetector, "classify", classifier_saying(says))
     pairs = hard_negative_frames([401], model, tmp_path / "cache", scan=3, keep=2)
     assert len(pairs) == kept and all(a.is_file() and b.is_file() for a, b in pairs)
     done = json.loads(next((tmp_path / "cache").glob("hardneg_seed401_*/done.json")).read_text())

@@ -189,11 +189,13 @@ def hard_negative_frames(seeds: Sequence[int], model: Path, cache: Path = CACHE,
             if decide(truth, np.ones(truth.shape, np.float32), roi, said.image_size, det.config).decision == "blocked":
                 continue
             hits.append((int(i), f))
-        picks = np.unique(np.round(np.linspace(0, len(hits) - 1, keep)).astype(int)) if len(hits) > keep else []
-        chosen = [hits[j] for j in picks] if len(hits) > keep else hits
-        for i, f in chosen:
+        if len(hits) > keep:  # spread over the hits
+            hits_kept = [hits[j] for j in np.unique(np.round(np.linspace(0, len(hits) - 1, keep)).astype(int))]
+        else:
+            hits_kept = hits
+        for i, f in hits_kept:
             out.append(_save_pair(folder, f"{i:05d}", f.image_bgr, f.labels, full))
-        done.write_text(json.dumps({"kept": [i for i, _ in chosen], "hits": [i for i, _ in hits],
+        done.write_text(json.dumps({"kept": [i for i, _ in hits_kept], "hits": [i for i, _ in hits],
                                     "scanned": int(min(scan, len(inside))), "model_sha256": sha}))
     return out
 
@@ -459,12 +461,14 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
         pairs += obstruction_frames(list(seeds), cache, leaf_cache=leaf_cache, full=full)
     if len(obstacle_seeds):
         pairs += obstruction_frames(list(obstacle_seeds), cache, OBSTACLE_RECIPE, full=full)
-    n_hard = 0
+    mine = list(seeds if hard_negative_seeds is None else hard_negative_seeds)
+    hard_meta: dict[str, Any] = {}
     if hard_negatives is not None:
-        mine = list(seeds if hard_negative_seeds is None else hard_negative_seeds)
         hard = hard_negative_frames(mine, Path(hard_negatives), cache, keep=hard_negative_keep, full=full)
-        n_hard = len(hard)
         pairs += hard
+        hard_meta = {"hard_negatives": {"model_sha256": _file_sha256(Path(hard_negatives)), "frames": len(hard),
+                                        "keep_per_seed": hard_negative_keep,
+                                        "seeds": format_seeds(mine, one_as_range=True)}}
     imgs, tgts = load_frames(pairs)
     t_data = time.perf_counter() - t0
     net = build_segmenter(width)
@@ -484,11 +488,7 @@ def train_corridor_seg(out: Path, *, seeds: Sequence[int] = TRAIN_SEEDS, epochs:
                 "obstruction_frames": bool(with_obstruction_frames), "obstacle_weight": obstacle_weight,
                 "obstacle_seeds": format_seeds(obstacle_seeds, one_as_range=True),
                 **({"input_widths": list(input_widths)} if full else {}),
-                **({"hard_negatives": {
-                    "model_sha256": _file_sha256(Path(hard_negatives)), "frames": n_hard,
-                    "keep_per_seed": hard_negative_keep,
-                    "seeds": format_seeds(seeds if hard_negative_seeds is None else hard_negative_seeds,
-                                          one_as_range=True)}} if hard_negatives is not None else {}),
+                **hard_meta,
                 **({"command": command} if command else {}),
                 "batch": batch, "parameters": n_par, "final_loss": round(losses[-1], 4),
                 "validation": {k: round(v, 4) for k, v in val.items()}, "train_seconds": round(seconds, 1),
